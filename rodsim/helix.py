@@ -1,0 +1,69 @@
+"""The reference helix and its discretisation.
+
+Centreline (eq. centreline): ``r0(s) = (R0 cos(2 pi s/Lam), h R0 sin(2 pi s/Lam), P0 s/Lam)``
+for ``s`` in ``[0, L]``; nodes are equally spaced in arclength, so the edges
+are chords of equal length.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["centreline", "frenet_frame", "discretise", "parallel_transport", "bishop_frames"]
+
+
+def centreline(s, R0, Lam, h, pitch):
+    """Points ``r0(s)`` of the reference helix (eq. centreline), shape ``(len(s), 3)``."""
+    s = np.asarray(s, dtype=float)
+    ph = 2.0 * np.pi * s / Lam
+    return np.stack([R0 * np.cos(ph), h * R0 * np.sin(ph), pitch * s / Lam], axis=-1)
+
+
+def frenet_frame(s, alpha, Lam, h):
+    """``(d1, d2, d3)`` of the reference helix (normal, binormal, tangent), each ``(len(s), 3)``."""
+    s = np.asarray(s, dtype=float)
+    ph = 2.0 * np.pi * s / Lam
+    sa, ca = np.sin(alpha), np.cos(alpha)
+    d3 = np.stack([-sa * np.sin(ph), h * sa * np.cos(ph), ca * np.ones_like(ph)], axis=-1)
+    d1 = np.stack([-np.cos(ph), -h * np.sin(ph), np.zeros_like(ph)], axis=-1)
+    d2 = np.stack([h * ca * np.sin(ph), -ca * np.cos(ph), h * sa * np.ones_like(ph)], axis=-1)
+    return d1, d2, d3
+
+
+def discretise(L, n_nodes, R0, Lam, h, pitch):
+    """Nodes ``s_i = i L/(N-1)`` and positions ``x_i = r0(s_i)``."""
+    s = np.linspace(0.0, L, n_nodes)
+    return s, centreline(s, R0, Lam, h, pitch)
+
+
+def parallel_transport(a, b, v):
+    """Rotate ``v`` by the minimal rotation taking unit ``a`` to unit ``b`` (rows of (n, 3) arrays)."""
+    c = np.cross(a, b)
+    ab = np.sum(a * b, axis=-1, keepdims=True)
+    return ab * v + np.cross(c, v) + np.sum(c * v, axis=-1, keepdims=True) / (1.0 + ab) * c
+
+
+def bishop_frames(x, u0_hint):
+    """Edge tangents and space-parallel reference directors of a polyline.
+
+    Parameters
+    ----------
+    x : (N, 3) node positions.
+    u0_hint : (3,) a vector not parallel to the first edge; its part normal
+        to the first tangent is the first director.
+
+    Returns
+    -------
+    t, u : (N-1, 3) unit tangents and directors ``u_j`` (``u_j . t_j = 0``,
+        ``u_{j+1} = P(t_j -> t_{j+1}) u_j``).
+    """
+    e = np.diff(x, axis=0)
+    t = e / np.linalg.norm(e, axis=1, keepdims=True)
+    u = np.empty_like(t)
+    u0 = u0_hint - np.dot(u0_hint, t[0]) * t[0]
+    u[0] = u0 / np.linalg.norm(u0)
+    for j in range(1, len(t)):
+        w = parallel_transport(t[j - 1 : j], t[j : j + 1], u[j - 1 : j])[0]
+        w -= np.dot(w, t[j]) * t[j]
+        u[j] = w / np.linalg.norm(w)
+    return t, u

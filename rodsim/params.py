@@ -1,0 +1,449 @@
+"""Parameters of one case: the swimmer (physics) and the numerics.
+
+Both are frozen dataclasses in SI units (angles in degrees), validated on
+construction. Every invalid value raises :class:`ConfigError`, whose message is
+one line naming the field, its value and what is allowed.
+
+Presets are the paper's two figures (``../shared/docs/model.md``, "Presets").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "ConfigError",
+    "Swimmer",
+    "Numerics",
+    "PRESETS",
+    "MODES",
+    "preset",
+    "load_config",
+    "apply_settings",
+    "build_case",
+]
+
+MODES = ("magnetic", "motor", "rotation")
+TRANSLATIONS = ("free", "held")
+
+
+class ConfigError(ValueError):
+    """An invalid input: ``field``, ``value`` and what is ``allowed``."""
+
+    def __init__(self, field_name: str, value: Any, allowed: str):
+        self.field = field_name
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"invalid {field_name} = {value!r}: {allowed}")
+
+
+def _finite(name: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ConfigError(name, v, "must be a number")
+    v = float(v)
+    if not math.isfinite(v):
+        raise ConfigError(name, v, "must be finite")
+    return v
+
+
+def _positive(name: str, v: Any) -> float:
+    v = _finite(name, v)
+    if v <= 0.0:
+        raise ConfigError(name, v, "must be > 0")
+    return v
+
+
+def _integer(name: str, v: Any, lo: int, hi: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ConfigError(name, v, f"must be an integer in [{lo}, {hi}]")
+    if isinstance(v, float) and (not math.isfinite(v) or v != int(v)):
+        raise ConfigError(name, v, f"must be an integer in [{lo}, {hi}]")
+    iv = int(v)
+    if not lo <= iv <= hi:
+        raise ConfigError(name, v, f"must be an integer in [{lo}, {hi}]")
+    return iv
+
+
+@dataclass(frozen=True)
+class Swimmer:
+    """The physical swimmer (SI units, angles in degrees).
+
+    Exactly one of ``youngs_modulus`` (E) and ``bending_stiffness`` (EI) is
+    given. ``twist_stiffness`` (GJ) defaults to EI, the paper's case.
+    """
+
+    mode: str = "magnetic"
+    alpha_deg: float = 45.0
+    wavelength: float = 5e-6
+    turns: float = 8.0
+    handedness: int = 1
+    filament_radius: float = 50e-9
+    youngs_modulus: float | None = 1e10
+    bending_stiffness: float | None = None
+    twist_stiffness: float | None = None
+    viscosity: float = 1e-3
+    head_radius: float = 2e-6
+    torque: float = 4.3e-17
+    rotation_rate: float = 1000.0
+    translation: str = "free"
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ConfigError("swimmer.mode", self.mode, "must be one of " + ", ".join(MODES))
+        a = _finite("swimmer.alpha_deg", self.alpha_deg)
+        if not 0.0 < a < 90.0:
+            raise ConfigError("swimmer.alpha_deg", self.alpha_deg, "must be in (0, 90) degrees")
+        _positive("swimmer.wavelength", self.wavelength)
+        _positive("swimmer.turns", self.turns)
+        if isinstance(self.handedness, bool) or self.handedness not in (1, -1):
+            raise ConfigError("swimmer.handedness", self.handedness, "must be +1 (right) or -1 (left)")
+        _positive("swimmer.filament_radius", self.filament_radius)
+        if (self.youngs_modulus is None) == (self.bending_stiffness is None):
+            raise ConfigError(
+                "swimmer.youngs_modulus",
+                self.youngs_modulus,
+                "give exactly one of youngs_modulus (E) and bending_stiffness (EI)",
+            )
+        if self.youngs_modulus is not None:
+            _positive("swimmer.youngs_modulus", self.youngs_modulus)
+        if self.bending_stiffness is not None:
+            _positive("swimmer.bending_stiffness", self.bending_stiffness)
+        if self.twist_stiffness is not None:
+            _positive("swimmer.twist_stiffness", self.twist_stiffness)
+        _positive("swimmer.viscosity", self.viscosity)
+        ha = _finite("swimmer.head_radius", self.head_radius)
+        if ha < 0.0:
+            raise ConfigError("swimmer.head_radius", self.head_radius, "must be >= 0 (0: no head)")
+        if self.mode == "motor" and ha == 0.0:
+            raise ConfigError(
+                "swimmer.head_radius", self.head_radius, "must be > 0 in motor mode (the body takes the counter-torque)"
+            )
+        m = _finite("swimmer.torque", self.torque)
+        if self.mode in ("magnetic", "motor") and m == 0.0:
+            raise ConfigError("swimmer.torque", self.torque, f"must be non-zero in {self.mode} mode")
+        w = _finite("swimmer.rotation_rate", self.rotation_rate)
+        if self.mode == "rotation" and w == 0.0:
+            raise ConfigError("swimmer.rotation_rate", self.rotation_rate, "must be non-zero in rotation mode")
+        if self.translation not in TRANSLATIONS:
+            raise ConfigError("swimmer.translation", self.translation, "must be 'free' or 'held'")
+        if not 0.18 * self.wavelength / self.filament_radius > 1.0:
+            raise ConfigError(
+                "swimmer.filament_radius",
+                self.filament_radius,
+                "must be < 0.18 * wavelength (Lighthill's coefficients need ln(0.18 Lam/r) > 0)",
+            )
+        if self.R0 <= 2.0 * self.filament_radius:
+            raise ConfigError(
+                "swimmer.filament_radius",
+                self.filament_radius,
+                f"must be < R0/2 = {self.R0 / 2:.3g} m (a slender filament on a helix of radius R0)",
+            )
+
+    # --- geometry -------------------------------------------------------
+    @property
+    def alpha(self) -> float:
+        """Helix angle in radians."""
+        return math.radians(self.alpha_deg)
+
+    @property
+    def L(self) -> float:
+        """Contour length ``L = n Lam``."""
+        return self.turns * self.wavelength
+
+    @property
+    def R0(self) -> float:
+        """Helix radius ``R0 = Lam sin(alpha) / (2 pi)``."""
+        return self.wavelength * math.sin(self.alpha) / (2.0 * math.pi)
+
+    @property
+    def pitch(self) -> float:
+        """Helix pitch ``P0 = Lam cos(alpha)``."""
+        return self.wavelength * math.cos(self.alpha)
+
+    # --- elasticity -----------------------------------------------------
+    @property
+    def area_moment(self) -> float:
+        """``I = pi r^4 / 4`` (eq. circularprincmomentofinertia)."""
+        return math.pi * self.filament_radius**4 / 4.0
+
+    @property
+    def EI(self) -> float:
+        """Bending stiffness."""
+        if self.bending_stiffness is not None:
+            return float(self.bending_stiffness)
+        return float(self.youngs_modulus) * self.area_moment
+
+    @property
+    def E(self) -> float:
+        """Young's modulus (from EI when EI was given)."""
+        return self.EI / self.area_moment
+
+    @property
+    def GJ(self) -> float:
+        """Twist stiffness; equal to EI when not given."""
+        return self.EI if self.twist_stiffness is None else float(self.twist_stiffness)
+
+    @property
+    def EA(self) -> float:
+        """Stretching stiffness ``E pi r^2``: the physical value standing in for inextensibility."""
+        return self.E * math.pi * self.filament_radius**2
+
+    # --- hydrodynamics (eqs. Lighthill_resistive_coefficients, _ratio) ---
+    @property
+    def log_term(self) -> float:
+        return math.log(0.18 * self.wavelength / self.filament_radius)
+
+    @property
+    def zeta_perp(self) -> float:
+        """Lighthill's perpendicular coefficient ``4 pi mu / (ln(0.18 Lam/r) + 1/2)``."""
+        return 4.0 * math.pi * self.viscosity / (self.log_term + 0.5)
+
+    @property
+    def zeta_par(self) -> float:
+        """Lighthill's parallel coefficient ``2 pi mu / ln(0.18 Lam/r)``."""
+        return 2.0 * math.pi * self.viscosity / self.log_term
+
+    @property
+    def rho(self) -> float:
+        """``rho = zeta_par / zeta_perp`` (eq. Lighthill_resistive_coefficients_ratio)."""
+        return self.zeta_par / self.zeta_perp
+
+    @property
+    def zeta_r(self) -> float:
+        """Rotational drag about the tangent, ``4 pi mu r^2``."""
+        return 4.0 * math.pi * self.viscosity * self.filament_radius**2
+
+    # --- dimensionless groups ------------------------------------------
+    @property
+    def drive(self) -> float:
+        """The torque scale ``|M|`` (in rotation mode, the viscous torque scale ``mu |omega| L^3``)."""
+        if self.mode == "rotation":
+            return self.viscosity * abs(self.rotation_rate) * self.L**3
+        return abs(self.torque)
+
+    @property
+    def P(self) -> float:
+        """``P = M L / EI`` (rotation mode: with ``M = mu |omega| L^3``)."""
+        return self.drive * self.L / self.EI
+
+    @property
+    def U_hat(self) -> float:
+        """Speed scale ``M / (mu L^2)``."""
+        return self.drive / (self.viscosity * self.L**2)
+
+    def chi(self, omega0: float) -> float:
+        """Whirling number ``zeta_perp |omega0| L^4 / EI``."""
+        return self.zeta_perp * abs(omega0) * self.L**4 / self.EI
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """Discretisation and solver settings.
+
+    ``nodes``: number of nodes of the discrete rod (``None``: the default
+    resolution, :data:`DEFAULT_NODES`). ``t_max`` in seconds (``None``: a
+    multiple of the slowest bending relaxation time). ``steady_tol``: the
+    shape is stationary when ``max|x_dot| * T_relax / max|x - x_ref| <
+    steady_tol``.
+    """
+
+    nodes: int | None = None
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    t_max: float | None = None
+    wall_time_max: float = 60.0
+    steady_tol: float = 1e-7
+    max_steps: int = 20000
+    newton_tol: float = 1e-12
+
+    def __post_init__(self):
+        if self.nodes is not None:
+            _integer("numerics.nodes", self.nodes, MIN_NODES, MAX_NODES)
+            object.__setattr__(self, "nodes", int(self.nodes))
+        for name in ("rtol", "atol"):
+            v = _positive(f"numerics.{name}", getattr(self, name))
+            if v >= 1e-2:
+                raise ConfigError(f"numerics.{name}", v, "must be in (0, 1e-2)")
+        if self.t_max is not None:
+            _positive("numerics.t_max", self.t_max)
+        v = _positive("numerics.wall_time_max", self.wall_time_max)
+        if v > 86400:
+            raise ConfigError("numerics.wall_time_max", v, "must be in (0, 86400] seconds")
+        v = _positive("numerics.steady_tol", self.steady_tol)
+        if v >= 1.0:
+            raise ConfigError("numerics.steady_tol", v, "must be in (0, 1)")
+        _integer("numerics.max_steps", self.max_steps, 10, 10_000_000)
+        v = _positive("numerics.newton_tol", self.newton_tol)
+        if v >= 1e-3:
+            raise ConfigError("numerics.newton_tol", v, "must be in (0, 1e-3)")
+
+    @property
+    def n_nodes(self) -> int:
+        return DEFAULT_NODES if self.nodes is None else self.nodes
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["nodes"] = self.n_nodes
+        return d
+
+
+MIN_NODES = 8
+MAX_NODES = 20000
+DEFAULT_NODES = 161
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # artificial bacterial flagellum, figure Figure_Lighthill_Artif_U0UtotdeltaU
+    "abf": dict(
+        mode="magnetic",
+        head_radius=2e-6,
+        filament_radius=50e-9,
+        wavelength=5e-6,
+        turns=8,
+        torque=4.3e-17,
+        youngs_modulus=1e10,
+        bending_stiffness=None,
+        viscosity=1e-3,
+        alpha_deg=45.0,
+    ),
+    # Salmonella, figure Figure_Lighthill_Bact_U0UtotdeltaU
+    "salmonella": dict(
+        mode="motor",
+        head_radius=1e-6,
+        filament_radius=11.5e-9,
+        wavelength=2.3e-6,
+        turns=6,
+        torque=2e-18,
+        youngs_modulus=None,
+        bending_stiffness=1.43e-22,
+        viscosity=1e-3,
+        alpha_deg=45.0,
+    ),
+}
+
+_SWIMMER_KEYS = {f.name for f in fields(Swimmer)}
+_NUMERICS_KEYS = {f.name for f in fields(Numerics)}
+
+
+def preset(name: str, **overrides) -> Swimmer:
+    """The swimmer of preset ``name`` with ``overrides`` applied."""
+    if name not in PRESETS:
+        raise ConfigError("preset", name, "must be one of " + ", ".join(PRESETS))
+    kw = dict(PRESETS[name])
+    # an override of one stiffness replaces the preset's other one
+    if "youngs_modulus" in overrides and "bending_stiffness" not in overrides:
+        kw["bending_stiffness"] = None
+    if "bending_stiffness" in overrides and "youngs_modulus" not in overrides:
+        kw["youngs_modulus"] = None
+    kw.update(overrides)
+    return _make_swimmer(kw)
+
+
+def _make_swimmer(kw: dict) -> Swimmer:
+    for k in kw:
+        if k not in _SWIMMER_KEYS:
+            raise ConfigError(f"swimmer.{k}", kw[k], "unknown key; allowed: " + ", ".join(sorted(_SWIMMER_KEYS)))
+    kw = dict(kw)
+    # giving one stiffness replaces the other (a preset may carry either)
+    if kw.get("bending_stiffness") is not None and "youngs_modulus" not in kw:
+        kw["youngs_modulus"] = None
+    return Swimmer(**kw)
+
+
+def load_config(path: str | Path) -> dict:
+    """Read a TOML config into ``{"preset": ..., "swimmer": {...}, "numerics": {...}}``."""
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as e:
+        raise ConfigError("config", str(path), f"cannot be read ({e.strerror or e})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError("config", str(path), "must be UTF-8 text") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError("config", str(path), f"is not valid TOML ({str(e).splitlines()[0]})") from None
+    out: dict = {"swimmer": {}, "numerics": {}}
+    for k, v in data.items():
+        if k == "preset":
+            if not isinstance(v, str):
+                raise ConfigError("preset", v, "must be one of " + ", ".join(PRESETS))
+            out["preset"] = v
+        elif k in ("swimmer", "numerics"):
+            if not isinstance(v, dict):
+                raise ConfigError(k, v, "must be a table [" + k + "]")
+            out[k].update(v)
+        else:
+            raise ConfigError(k, v, "unknown top-level key; allowed: preset, [swimmer], [numerics]")
+    return out
+
+
+def _parse_value(text: str) -> Any:
+    t = text.strip()
+    low = t.lower()
+    if low in ("none", "null", ""):
+        return None
+    try:
+        return int(t)
+    except ValueError:
+        pass
+    try:
+        return float(t)
+    except ValueError:
+        pass
+    return t.strip("'\"")
+
+
+def apply_settings(cfg: dict, settings: list[str]) -> dict:
+    """Apply ``key=value`` strings (``alpha_deg=30``, ``swimmer.alpha_deg=30``, ``numerics.nodes=200``)."""
+    cfg = {"preset": cfg.get("preset"), "swimmer": dict(cfg.get("swimmer", {})), "numerics": dict(cfg.get("numerics", {}))}
+    for s in settings:
+        if "=" not in s:
+            raise ConfigError("--set", s, "must be key=value")
+        key, val = s.split("=", 1)
+        key = key.strip()
+        value = _parse_value(val)
+        if key == "preset":
+            cfg["preset"] = value
+            continue
+        if "." in key:
+            section, name = key.split(".", 1)
+        elif key in _SWIMMER_KEYS:
+            section, name = "swimmer", key
+        elif key in _NUMERICS_KEYS:
+            section, name = "numerics", key
+        else:
+            raise ConfigError(key, value, "unknown key; allowed: preset, swimmer.<key>, numerics.<key>")
+        if section not in ("swimmer", "numerics"):
+            raise ConfigError(key, value, "section must be swimmer or numerics")
+        cfg[section][name] = value
+    return cfg
+
+
+def build_case(cfg: dict) -> tuple[Swimmer, Numerics]:
+    """A validated ``(Swimmer, Numerics)`` from a config dict (see :func:`load_config`)."""
+    sw = dict(cfg.get("swimmer", {}))
+    nu = dict(cfg.get("numerics", {}))
+    name = cfg.get("preset")
+    if name is not None:
+        swimmer = preset(name, **sw)
+    else:
+        swimmer = _make_swimmer(sw)
+    for k in nu:
+        if k not in _NUMERICS_KEYS:
+            raise ConfigError(f"numerics.{k}", nu[k], "unknown key; allowed: " + ", ".join(sorted(_NUMERICS_KEYS)))
+    return swimmer, Numerics(**nu)
+
+
+def with_(obj, **changes):
+    """``dataclasses.replace`` re-exported for convenience."""
+    return replace(obj, **changes)

@@ -1,0 +1,200 @@
+"""Discrete elastic rod: bending, twisting and stretching energies.
+
+Degrees of freedom: node positions ``x_i`` (N) and one twist angle
+``theta_j`` per edge (N-1), the angle of the material frame about the edge
+tangent relative to a reference director ``u_j``. The reference director is
+the minimal rotation (parallel transport) of the reference helix's director
+``ubar_j`` from the reference tangent ``tbar_j`` to the current tangent
+``t_j``: a local function of one edge, so every energy is a sum of stencils
+of at most three nodes and two edges (Bergou et al. 2008; Jawed, Novelia &
+O'Reilly's primer, with this choice of reference frame). The directors
+``ubar_j`` are space-parallel transported along the reference helix, so the
+reference twist there is zero and ``theta = 0`` is the stress-free state.
+
+Per interior node ``i`` (edges ``a = i-1``, ``b = i``)::
+
+    kb    = 2 t_a x t_b / (1 + t_a . t_b)                 curvature binormal
+    kappa1 = (m2_a + m2_b)/2 . kb,  kappa2 = -(m1_a + m1_b)/2 . kb
+    tau    = theta_b - theta_a + m_ref                     m_ref: angle from P(t_a->t_b) u_a to u_b
+    E_i   = EI [(kappa1 - kbar1)^2 + (kappa2 - kbar2)^2] / (2 lbar_i) + GJ (tau - taubar)^2 / (2 lbar_i)
+
+and per edge ``E_j = EA (|e_j|/ebar_j - 1)^2 ebar_j / 2``. The natural
+``kbar1, kbar2, taubar`` are those of the *discrete* reference helix,
+computed by the same code, so the reference carries no elastic force.
+Gradients and Hessians are exact (forward-mode :mod:`rodsim.rod.jet`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import jet as J
+
+__all__ = ["RodReference", "make_reference", "bend_twist_strains", "energy", "gradient", "hessian_triplets"]
+
+
+@dataclass(frozen=True)
+class RodReference:
+    """Stress-free data of the discrete rod (non-dimensional)."""
+
+    x: np.ndarray  # (N, 3) reference nodes
+    tbar: np.ndarray  # (N-1, 3) reference tangents
+    ubar: np.ndarray  # (N-1, 3) reference directors
+    ebar: np.ndarray  # (N-1,) reference edge lengths
+    lbar: np.ndarray  # (N-2,) Voronoi lengths of interior nodes
+    kbar1: np.ndarray  # (N-2,)
+    kbar2: np.ndarray
+    taubar: np.ndarray
+    EI: float
+    GJ: float
+    EA: float
+
+    @property
+    def n_nodes(self) -> int:
+        return self.x.shape[0]
+
+
+def _transport(a, b, v):
+    """Parallel transport of ``v`` from unit ``a`` to unit ``b`` (tuples; Jet or array)."""
+    c = J.cross(a, b)
+    ab = J.dot(a, b)
+    cv = J.dot(c, v)
+    k = cv / (1.0 + ab)
+    cxv = J.cross(c, v)
+    return tuple(ab * v[m] + cxv[m] + k * c[m] for m in range(3))
+
+
+def _unit(e):
+    n = J.sqrt(J.dot(e, e))
+    inv = 1.0 / n
+    return tuple(e[m] * inv for m in range(3)), n
+
+
+def _frame(t, tbar, ubar, theta):
+    u = _transport(tbar, t, ubar)
+    v = J.cross(t, u)
+    c, s = J.cos(theta), J.sin(theta)
+    m1 = tuple(c * u[m] + s * v[m] for m in range(3))
+    m2 = tuple(c * v[m] - s * u[m] for m in range(3))
+    return u, m1, m2
+
+
+def _cols(a):
+    return (a[:, 0], a[:, 1], a[:, 2])
+
+
+def bend_twist_strains(xa, xb, xc, tha, thb, tbar_a, ubar_a, tbar_b, ubar_b):
+    """Material curvatures ``kappa1, kappa2`` and twist ``tau`` at interior nodes.
+
+    Arguments are tuples of 3 components (arrays or Jets) for points and the
+    reference data, arrays or Jets for the angles.
+    """
+    ta, _ = _unit(J.vsub(xb, xa))
+    tb, _ = _unit(J.vsub(xc, xb))
+    ua, m1a, m2a = _frame(ta, tbar_a, ubar_a, tha)
+    ub, m1b, m2b = _frame(tb, tbar_b, ubar_b, thb)
+    den = 1.0 + J.dot(ta, tb)
+    kb = J.cross(ta, tb)
+    kb = tuple(2.0 * kb[m] / den for m in range(3))
+    k1 = 0.5 * J.dot(J.vadd(m2a, m2b), kb)
+    k2 = -0.5 * J.dot(J.vadd(m1a, m1b), kb)
+    w = _transport(ta, tb, ua)
+    mref = J.atan2(J.dot(J.cross(w, ub), tb), J.dot(w, ub))
+    tau = thb - tha + mref
+    return k1, k2, tau
+
+
+def make_reference(x: np.ndarray, u0_hint: np.ndarray, EI: float, GJ: float, EA: float) -> RodReference:
+    """Reference data of the rod whose stress-free shape is the polyline ``x``."""
+    from ..helix import bishop_frames
+
+    tbar, ubar = bishop_frames(x, u0_hint)
+    ebar = np.linalg.norm(np.diff(x, axis=0), axis=1)
+    lbar = 0.5 * (ebar[:-1] + ebar[1:])
+    z = np.zeros(len(x) - 2)
+    k1, k2, tau = bend_twist_strains(
+        _cols(x[:-2]), _cols(x[1:-1]), _cols(x[2:]), z, z,
+        _cols(tbar[:-1]), _cols(ubar[:-1]), _cols(tbar[1:]), _cols(ubar[1:]),
+    )
+    return RodReference(x, tbar, ubar, ebar, lbar, np.asarray(k1), np.asarray(k2), np.asarray(tau), EI, GJ, EA)
+
+
+def _bend_twist_energy(ref: RodReference, dX, th, second):
+    """Stencil energies with their local derivatives (11 local variables)."""
+    vals = np.concatenate([dX[:-2], dX[1:-1], dX[2:], th[:-1, None], th[1:, None]], axis=1)
+    v = J.seed(vals, 11, second)
+    x0 = ref.x
+    xa = tuple(v[m] + x0[:-2, m] for m in range(3))
+    xb = tuple(v[3 + m] + x0[1:-1, m] for m in range(3))
+    xc = tuple(v[6 + m] + x0[2:, m] for m in range(3))
+    k1, k2, tau = bend_twist_strains(
+        xa, xb, xc, v[9], v[10],
+        _cols(ref.tbar[:-1]), _cols(ref.ubar[:-1]), _cols(ref.tbar[1:]), _cols(ref.ubar[1:]),
+    )
+    d1, d2, d3 = k1 - ref.kbar1, k2 - ref.kbar2, tau - ref.taubar
+    w = 0.5 / ref.lbar
+    return (d1 * d1 + d2 * d2) * (ref.EI * w) + (d3 * d3) * (ref.GJ * w)
+
+
+def _stretch_energy(ref: RodReference, dX, second):
+    vals = np.concatenate([dX[:-1], dX[1:]], axis=1)
+    v = J.seed(vals, 6, second)
+    e0 = np.diff(ref.x, axis=0)
+    de = (v[3] - v[0], v[4] - v[1], v[5] - v[2])
+    # strain from |e|^2 - |ebar|^2 = 2 ebar.de + de.de, free of the cancellation in
+    # |e| - |ebar|: with EA/EI ~ (L/r)^2 that round-off would dominate the forces
+    D = 2.0 * J.dot(_cols(e0), de) + J.dot(de, de)
+    n = J.sqrt(D + ref.ebar**2)
+    d = D / (ref.ebar * (n + ref.ebar))
+    return (d * d) * (0.5 * ref.EA * ref.ebar)
+
+
+def _index_maps(N: int):
+    """Full-vector indices of the local variables: positions ``3 i + c``, angles ``3 N + j``."""
+    i = np.arange(1, N - 1)
+    bt = np.concatenate(
+        [3 * (i - 1)[:, None] + np.arange(3), 3 * i[:, None] + np.arange(3), 3 * (i + 1)[:, None] + np.arange(3),
+         (3 * N + i - 1)[:, None], (3 * N + i)[:, None]],
+        axis=1,
+    )
+    j = np.arange(N - 1)
+    st = np.concatenate([3 * j[:, None] + np.arange(3), 3 * (j + 1)[:, None] + np.arange(3)], axis=1)
+    return bt, st
+
+
+def energy(ref: RodReference, dX: np.ndarray, th: np.ndarray) -> float:
+    """Total elastic energy at displacement ``dX`` (N, 3) from the reference and twists ``th`` (N-1)."""
+    eb = _bend_twist_energy(ref, dX, th, False)
+    es = _stretch_energy(ref, dX, False)
+    return float(np.sum(eb.v) + np.sum(es.v))
+
+
+def gradient(ref: RodReference, dX: np.ndarray, th: np.ndarray) -> np.ndarray:
+    """``dE/d(x, theta)`` as a full vector ``[x_0, ..., x_{N-1}, theta_0, ...]`` of length ``4N - 1``."""
+    N = dX.shape[0]
+    bt, st = _index_maps(N)
+    eb = _bend_twist_energy(ref, dX, th, False)
+    es = _stretch_energy(ref, dX, False)
+    g = np.bincount(bt.ravel(), weights=eb.g.ravel(), minlength=4 * N - 1)
+    g += np.bincount(st.ravel(), weights=es.g.ravel(), minlength=4 * N - 1)
+    return g
+
+
+def hessian_triplets(ref: RodReference, dX: np.ndarray, th: np.ndarray):
+    """Gradient (full vector) and Hessian triplets ``(rows, cols, vals)`` in full indexing.
+
+    The triplet order depends only on ``N``, so a fixed slot map can scatter
+    ``vals`` into a sparse matrix.
+    """
+    N = dX.shape[0]
+    bt, st = _index_maps(N)
+    eb = _bend_twist_energy(ref, dX, th, True)
+    es = _stretch_energy(ref, dX, True)
+    g = np.bincount(bt.ravel(), weights=eb.g.ravel(), minlength=4 * N - 1)
+    g += np.bincount(st.ravel(), weights=es.g.ravel(), minlength=4 * N - 1)
+    rows = np.concatenate([np.repeat(bt, 11, axis=1).ravel(), np.repeat(st, 6, axis=1).ravel()])
+    cols = np.concatenate([np.tile(bt, (1, 11)).ravel(), np.tile(st, (1, 6)).ravel()])
+    vals = np.concatenate([eb.H.ravel(), es.H.ravel()])
+    return g, rows, cols, vals

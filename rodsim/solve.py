@@ -1,0 +1,316 @@
+"""Integrator and steady state: IDA from the rigid helix, then a Newton polish.
+
+:func:`run` steps the DAE of :class:`rodsim.swimmer.SwimmerDAE` with SUNDIALS
+IDA (``sksundae``, sparse SuperLU_MT with the analytic CSC Jacobian) from the
+rigid reference helix, the torque switched on at ``t = 0``. After every step
+it measures the co-moving shape rate
+
+    rate = max_i |xdot_i| * T_relax / max_i |x_i - x_ref_i|,
+
+``T_relax = zeta_perp L^4 / (12.36 EI)`` being the slowest bending relaxation
+time of a clamped-free rod (``(1.8751)^4 = 12.36``). The shape is steady when
+``rate < numerics.steady_tol``. Newton's method on the same residual with
+zero rates then polishes the state (:func:`newton_steady`); its change of U is
+reported as the cross-check. The run ends with status ``not_steady`` at
+``t_max`` (default ``200 T_relax``), at ``wall_time_max`` or at ``max_steps``;
+``diverged`` when the state stops being finite or the shape leaves the
+small-rotation range of the reference frames; ``solver_failed`` with IDA's own
+message when IDA stops.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import numpy as np
+from scipy.sparse.linalg import splu
+
+from .params import Numerics, Swimmer
+from .result import Result
+from .swimmer import SwimmerDAE
+
+__all__ = ["run", "newton_steady", "NewtonResult", "T_RELAX_FACTOR"]
+
+T_RELAX_FACTOR = 1.8751040687119611**4  # clamped-free beam, first mode
+
+
+class _Abort(Exception):
+    pass
+
+
+class NewtonResult:
+    def __init__(self, y, converged, iterations, residual_norm, message):
+        self.y = y
+        self.converged = converged
+        self.iterations = iterations
+        self.residual_norm = residual_norm
+        self.message = message
+
+
+def newton_steady(dae: SwimmerDAE, y0: np.ndarray, tol: float = 1e-12, max_iter: int = 30) -> NewtonResult:
+    """Solve ``F(y, 0) = 0`` (the steady equations) by Newton's method from ``y0``.
+
+    Converged when the update is below ``tol`` in the max norm of the scaled
+    unknowns (shape in units of ``P L``).
+    """
+    y = np.array(y0, dtype=float)
+    zero = np.zeros_like(y)
+    step = math.inf
+    r = dae.residual(y, zero)
+    for k in range(1, max_iter + 1):
+        Jy, _ = dae.jacobian_data(y, zero)
+        try:
+            d = splu(dae.matrix(Jy).tocsc()).solve(-r)
+        except RuntimeError as e:  # singular factor
+            return NewtonResult(y, False, k, float(np.max(np.abs(r))), f"Newton: singular Jacobian ({e})")
+        if not np.all(np.isfinite(d)):
+            return NewtonResult(y, False, k, math.inf, "Newton: non-finite update")
+        y = y + d
+        r = dae.residual(y, zero)
+        step = float(np.max(np.abs(d)))
+        scale = max(1.0, float(np.max(np.abs(y))))
+        if step <= tol * scale:
+            return NewtonResult(y, True, k, float(np.max(np.abs(r))), f"Newton converged in {k} iterations")
+    return NewtonResult(y, False, max_iter, float(np.max(np.abs(r))), f"Newton: no convergence in {max_iter} iterations (last step {step:.3g})")
+
+
+def _make_ida(sun, resfn, jacfn, dae, numerics, atol, t_max):
+    return sun.ida.IDA(
+        resfn,
+        jacfn=jacfn,
+        linsolver="sparse",
+        sparsity=dae.sparsity,
+        algebraic_idx=dae.algebraic_idx,
+        rtol=numerics.rtol,
+        atol=atol,
+        max_num_steps=numerics.max_steps,
+        max_step=t_max / 10.0,
+    )
+
+
+def _shape_rate(dae: SwimmerDAE, y, yp, t_relax):
+    q = y[dae.pos_idx]
+    qd = yp[dae.pos_idx]
+    qn = np.sqrt(np.sum(q * q, axis=1)).max()
+    qdn = np.sqrt(np.sum(qd * qd, axis=1)).max()
+    if qn == 0.0:
+        return math.inf
+    return float(qdn * t_relax / qn)
+
+
+def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples: int = 0,
+        on_step=None) -> Result:
+    """Step one swimmer from the rigid helix to its steady state.
+
+    Parameters
+    ----------
+    swimmer, numerics : the case.
+    transient_samples : keep about this many shapes of the transient (0: none).
+    on_step : optional callable ``(t_SI, rate)`` after every step.
+
+    Returns
+    -------
+    Result
+        ``status`` is ``steady`` only when the shape rate fell below
+        ``steady_tol`` and the Newton polish converged.
+    """
+    import sksundae as sun
+
+    numerics = numerics or Numerics()
+    t_start = time.perf_counter()
+    dae = SwimmerDAE(swimmer, numerics)
+    sc = dae.scales
+    U0, w0 = dae.rigid_kinematics()
+    t_relax = dae.zperp / (dae.EI * T_RELAX_FACTOR)
+    t_max = numerics.t_max / sc.time if numerics.t_max is not None else 200.0 * t_relax
+
+    y0 = np.zeros(dae.n)
+    y0[dae.iU], y0[dae.iW] = U0, w0
+    y, yp = dae.consistent_rates(y0)
+    state = {"y": y.copy(), "yp": yp.copy(), "bad": None}
+    deadline = t_start + numerics.wall_time_max
+
+    def resfn(t, yy, yyp, res):
+        if state["bad"] is not None:
+            res[:] = 0.0
+            return
+        r = dae.residual(yy, yyp)
+        if not np.all(np.isfinite(r)):
+            # IDA cannot be told to stop from a callback without risk; hand it a
+            # harmless residual and end the run after this step
+            state["bad"] = "residual not finite"
+            res[:] = 0.0
+            return
+        res[:] = r
+
+    def jacfn(t, yy, yyp, res, cj, JJ):
+        if state["bad"] is not None:
+            JJ[:] = 0.0
+            JJ[dae.sparsity.indptr[1:] - 1] = 1.0  # keep the matrix non-singular
+            return
+        Jy, Jyp = dae.jacobian_data(yy, yyp)
+        data = Jy + cj * Jyp
+        if not np.all(np.isfinite(data)):
+            state["bad"] = "Jacobian not finite"
+            JJ[:] = 0.0
+            return
+        JJ[:] = data
+
+    # U and omega are left out of the local error test (IDASetSuppressAlg in
+    # effect): they follow the stiff stretching of the clamped edge with a gain
+    # of order EA/(zeta L), so their round-off alone would fail every error test
+    # and collapse the step. They stay in the Newton system, and the final
+    # state is polished by Newton anyway.
+    atol = np.full(dae.n, numerics.atol)
+    atol[dae.algebraic_idx] = 1e30
+    with warnings.catch_warnings():
+        # sksundae notes that its own sparse FD Jacobian is unused: we pass jacfn
+        warnings.simplefilter("ignore", UserWarning)
+        solver = _make_ida(sun, resfn, jacfn, dae, numerics, atol, t_max)
+    init = solver.init_step(0.0, y, yp)
+    status, message = "not_steady", ""
+    steps, rate, t = 0, math.inf, 0.0
+    rates, times = [], []
+    samples = []
+    sample_dt = t_max / max(transient_samples, 1) if transient_samples else math.inf
+    next_sample = 0.0
+    if not init.success:
+        status, message = "solver_failed", f"IDA initialisation failed: {init.message}"
+    else:
+        if transient_samples:
+            samples.append((0.0, y.copy()))
+            next_sample = sample_dt * 0.02
+        while True:
+            out = solver.step(t_max, method="onestep", tstop=t_max)
+            if state["bad"] is not None:
+                status, message = "diverged", f"{state['bad']} at t = {t * sc.time:.4g} s"
+                break
+            if not out.success:
+                status, message = "solver_failed", f"IDA: {out.message} (t = {t * sc.time:.4g} s)"
+                break
+            steps += 1
+            t = float(np.atleast_1d(out.t)[-1])
+            yy = np.atleast_2d(out.y)[-1]
+            yyp = np.atleast_2d(out.yp)[-1]
+            if not (np.all(np.isfinite(yy)) and np.all(np.isfinite(yyp))):
+                status, message = "diverged", f"state not finite at t = {t * sc.time:.4g} s"
+                break
+            state["y"], state["yp"] = yy.copy(), yyp.copy()
+            rate = _shape_rate(dae, yy, yyp, t_relax)
+            rates.append(rate)
+            times.append(t)
+            if on_step is not None:
+                on_step(t * sc.time, rate)
+            if transient_samples and t >= next_sample:
+                samples.append((t, yy.copy()))
+                next_sample = max(next_sample * 1.6, t * 1.05)
+            if rate < numerics.steady_tol:
+                status, message = "steady", f"shape rate {rate:.3g} < {numerics.steady_tol:g} at t = {t * sc.time:.4g} s"
+                break
+            if t >= t_max * (1 - 1e-12):
+                status, message = "not_steady", f"t_max = {t_max * sc.time:.4g} s reached with shape rate {rate:.3g}"
+                break
+            if steps >= numerics.max_steps:
+                status, message = "not_steady", f"max_steps = {numerics.max_steps} reached at t = {t * sc.time:.4g} s, shape rate {rate:.3g}"
+                break
+            if time.perf_counter() > deadline:
+                status, message = "not_steady", (
+                    f"wall_time_max = {numerics.wall_time_max:g} s reached at t = {t * sc.time:.4g} s, shape rate {rate:.3g}"
+                )
+                break
+    y_last, yp_last = state["y"], state["yp"]
+    nfev = dae.nres
+    njev = dae.njac
+    newton_info = {}
+    if status == "steady":
+        U_ida = y_last[dae.iU]
+        nr = newton_steady(dae, y_last, tol=numerics.newton_tol)
+        newton_info = {
+            "converged": nr.converged,
+            "iterations": nr.iterations,
+            "U_ida": U_ida * sc.speed,
+            "U_newton": nr.y[dae.iU] * sc.speed,
+            "U_rel_diff": abs(nr.y[dae.iU] - U_ida) / max(abs(nr.y[dae.iU]), 1e-300),
+            "shape_max_diff": float(np.max(np.abs(nr.y[dae.pos_idx] - y_last[dae.pos_idx]))) * dae.eps * sc.length,
+            "message": nr.message,
+        }
+        if nr.converged and np.all(np.isfinite(nr.y)):
+            y_last, yp_last = nr.y, np.zeros_like(nr.y)
+        else:
+            status, message = "not_steady", f"time stepping settled but the Newton polish failed: {nr.message}"
+    res = _make_result(dae, swimmer, numerics, status, message, y_last, U0, w0)
+    res.t_final = t * sc.time
+    res.steps = steps
+    res.nfev = nfev
+    res.njev = njev
+    res.shape_rate = rate
+    res.newton = newton_info
+    res.history = {"t": np.array(times) * sc.time, "rate": np.array(rates)}
+    res.transient = [(ts * sc.time, dae_positions_SI(dae, ys)) for ts, ys in samples]
+    if transient_samples and status == "steady":
+        res.transient.append((t * sc.time, res.x.copy()))
+    res.wall_time_s = time.perf_counter() - t_start
+    if status != "steady":
+        _blank_if_not_finite(res)
+    return res
+
+
+def dae_positions_SI(dae: SwimmerDAE, y) -> np.ndarray:
+    return dae.unpack(y).X * dae.scales.length
+
+
+def _blank_if_not_finite(res: Result):
+    for name in ("U", "omega", "omega_head"):
+        v = getattr(res, name)
+        if not math.isfinite(v):
+            setattr(res, name, math.nan)
+
+
+def _make_result(dae: SwimmerDAE, swimmer, numerics, status, message, y, U0, w0) -> Result:
+    from .hydro import head_torque
+
+    sc = dae.scales
+    X, _, th, U, w, _, _ = dae.unpack(y)
+    N = dae.N
+    zero = np.zeros((N, 3))
+    F, T, Fz, Tz = dae._loads(X, zero, np.zeros(N - 1), U, w)
+    Fe = np.stack(F, axis=1)
+    # F(s) = int_s^L f: edges beyond node i (eq. Fintegral)
+    Fint = np.zeros((N, 3))
+    Fint[:-1] = np.cumsum(Fe[::-1], axis=0)[::-1]
+    # M(s) + r x F = int_s^L (r x f + N) (eq. Mintegral)
+    xm = 0.5 * (X[:-1] + X[1:])
+    e = np.diff(X, axis=0)
+    t = e / np.linalg.norm(e, axis=1, keepdims=True)
+    mom = np.cross(xm, Fe) + T[:, None] * t
+    Mint = np.zeros((N, 3))
+    Mint[:-1] = np.cumsum(mom[::-1], axis=0)[::-1]
+    Mint -= np.cross(X, Fint)
+    if swimmer.mode == "motor":
+        w_head = -swimmer.torque / (8.0 * math.pi * swimmer.viscosity * swimmer.head_radius**3)
+    else:
+        w_head = w * sc.rate
+    if swimmer.mode == "rotation":
+        torque = -(np.sum(Tz) + head_torque(w, dae.a)) * sc.torque
+    else:
+        torque = swimmer.torque
+    return Result(
+        swimmer=swimmer,
+        numerics=numerics,
+        status=status,
+        message=message,
+        U=float(U * sc.speed),
+        omega=float(w * sc.rate),
+        omega_head=float(w_head),
+        U0=U0 * sc.speed,
+        omega0=w0 * sc.rate,
+        s=dae.s * sc.length,
+        x_ref=dae.ref.x * sc.length,
+        x=X * sc.length,
+        theta=th,
+        internal_force=Fint * sc.force,
+        internal_moment=Mint * sc.torque,
+        torque_applied=float(torque),
+    )

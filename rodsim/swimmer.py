@@ -1,0 +1,279 @@
+"""The swimmer as an index-1 DAE in the frame co-moving with the head.
+
+Units inside (``rodsim.scales``): length ``L``, torque ``M_s`` (``|M|``, or
+``mu |omega| L^3`` in rotation mode), time ``mu L^3 / M_s``, so ``mu = 1``.
+The unknowns are scaled by the first-order deformation size ``eps = P``:
+
+    y = [ (q_i, theta_{i-1}) for free nodes i = 2..N-1 ;  U ; omega ]
+    x_i = x_ref_i + eps q_i,  theta_j = eps thetahat_j
+
+Nodes 0, 1 and the twist of edge 0 are clamped to the head. Equations:
+
+* free node ``i``: ``-dE/dx_i + F_i^drag = 0`` (RFT on the current shape
+  with lab velocity ``xdot + omega e_z x x + U e_z``);
+* free edge ``j``: ``-dE/dtheta_j + T_j = 0`` (viscous torque about the tangent);
+* ``U`` row: z-force balance of the swimmer (eq. ForceBalance /
+  ForceBalancezBio): head drag + filament drag = 0; ``U = 0`` when held;
+* ``omega`` row: z-torque balance: magnetic (eq. TorqueBalance)
+  ``M + head torque + filament torque = 0``; motor (eq.
+  TorqueBalancezBioFil) ``M + filament torque = 0``; rotation: ``omega`` given.
+
+Shape and twist are differential, ``U`` and ``omega`` algebraic.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import hydro
+from .helix import discretise, frenet_frame
+from .params import Numerics, Swimmer
+from .rod import energy as rod_energy
+from .scales import Scales
+
+__all__ = ["SwimmerDAE", "State"]
+
+
+class State(NamedTuple):
+    X: np.ndarray  # (N, 3) positions
+    dX: np.ndarray  # (N, 3) displacement from the reference
+    th: np.ndarray  # (N-1,) twist angles
+    U: float
+    w: float
+    Xd: np.ndarray  # (N, 3) co-moving shape rate
+    thd: np.ndarray  # (N-1,) twist rate
+
+
+class SwimmerDAE:
+    """Residual ``F(y, yp)`` and its sparse Jacobian ``dF/dy + cj dF/dyp``."""
+
+    def __init__(self, swimmer: Swimmer, numerics: Numerics):
+        self.swimmer = swimmer
+        self.numerics = numerics
+        sc = self.scales = Scales.of(swimmer)
+        N = self.N = numerics.n_nodes
+        self.zperp = swimmer.zeta_perp / swimmer.viscosity
+        self.rho = swimmer.rho
+        self.zr = swimmer.zeta_r / (swimmer.viscosity * sc.length**2)
+        self.a = swimmer.head_radius / sc.length
+        self.EI = sc.stiffness(swimmer.EI)
+        self.eps = swimmer.P
+        self.mode = swimmer.mode
+        self.held = swimmer.mode == "rotation" and swimmer.translation == "held"
+        self.sign_M = math.copysign(1.0, swimmer.torque) if swimmer.mode != "rotation" else 0.0
+        self.omega_given = swimmer.rotation_rate * sc.time if swimmer.mode == "rotation" else 0.0
+
+        ell = sc.length
+        self.s, x = discretise(1.0, N, swimmer.R0 / ell, swimmer.wavelength / ell, swimmer.handedness, swimmer.pitch / ell)
+        d1, _, _ = frenet_frame(self.s[:1], swimmer.alpha, swimmer.wavelength / ell, swimmer.handedness)
+        self.ref = rod_energy.make_reference(
+            x, d1[0], self.EI, sc.stiffness(swimmer.GJ), swimmer.EA * ell / sc.torque
+        )
+
+        # free unknowns: per free node i >= 2, (q_i (3), theta_{i-1}); then U, omega
+        self.n = 4 * (N - 2) + 2
+        self.iU, self.iW = self.n - 2, self.n - 1
+        self.pos_idx = (4 * np.arange(N - 2)[:, None] + np.arange(3)).astype(np.int64)
+        self.th_idx = 4 * np.arange(N - 2) + 3
+        self.algebraic_idx = np.array([self.iU, self.iW])
+        full2free = -np.ones(4 * N - 1, dtype=np.int64)
+        full2free[6 : 3 * N] = self.pos_idx.ravel()
+        full2free[3 * N + 1 :] = self.th_idx
+        self._full2free = full2free
+        self._build_pattern()
+        self.nres = 0
+        self.njac = 0
+
+    # --- state ------------------------------------------------------------
+    def unpack(self, y, yp=None) -> State:
+        """Positions, displacements, twists, ``U, omega`` and rates (non-dimensional) from ``y``, ``yp``."""
+        N, eps = self.N, self.eps
+        dX = np.zeros((N, 3))
+        dX[2:] = eps * y[self.pos_idx]
+        th = np.zeros(N - 1)
+        th[1:] = eps * y[self.th_idx]
+        Xd = np.zeros((N, 3))
+        thd = np.zeros(N - 1)
+        if yp is not None:
+            Xd[2:] = eps * yp[self.pos_idx]
+            thd[1:] = eps * yp[self.th_idx]
+        return State(self.ref.x + dX, dX, th, float(y[self.iU]), float(y[self.iW]), Xd, thd)
+
+    def pack(self, X, th, U, w):
+        y = np.zeros(self.n)
+        y[self.pos_idx] = (X[2:] - self.ref.x[2:]) / self.eps
+        y[self.th_idx] = th[1:] / self.eps
+        y[self.iU], y[self.iW] = U, w
+        return y
+
+    # --- residual ---------------------------------------------------------
+    def _loads(self, X, Xd, thd, U, w):
+        return hydro.edge_loads(
+            (X[:-1, 0], X[:-1, 1], X[:-1, 2]), (X[1:, 0], X[1:, 1], X[1:, 2]),
+            (Xd[:-1, 0], Xd[:-1, 1], Xd[:-1, 2]), (Xd[1:, 0], Xd[1:, 1], Xd[1:, 2]),
+            thd, U, w, self.zperp, self.rho, self.zr,
+        )
+
+    def balances(self, Fz, Tz, U, w):
+        """Residuals of the ``U`` and ``omega`` rows from the filament's total z force and torque."""
+        if self.held:
+            rU = U
+        else:
+            rU = Fz + hydro.head_force(U, self.a)
+        if self.mode == "magnetic":
+            rW = self.sign_M + Tz + hydro.head_torque(w, self.a)
+        elif self.mode == "motor":
+            rW = self.sign_M + Tz
+        else:
+            rW = w - self.omega_given
+        return rU, rW
+
+    def residual(self, y, yp, out=None):
+        self.nres += 1
+        X, dX, th, U, w, Xd, thd = self.unpack(y, yp)
+        N = self.N
+        g = rod_energy.gradient(self.ref, dX, th)
+        F, T, Fz, Tz = self._loads(X, Xd, thd, U, w)
+        Fn = np.zeros((N, 3))
+        Fe = 0.5 * np.stack(F, axis=1)
+        Fn[:-1] += Fe
+        Fn[1:] += Fe
+        r = np.empty(self.n) if out is None else out
+        r[self.pos_idx] = (Fn - g[: 3 * N].reshape(N, 3))[2:]
+        r[self.th_idx] = (T - g[3 * N :])[1:]
+        r[self.iU], r[self.iW] = self.balances(np.sum(Fz), np.sum(Tz), U, w)
+        return r
+
+    # --- Jacobian ---------------------------------------------------------
+    def _edge_maps(self):
+        """For each edge's 15 local variables: free column (or -1), scale, and whether it is a rate."""
+        N = self.N
+        j = np.arange(N - 1)
+        f2f = self._full2free
+        pos0 = f2f[3 * j[:, None] + np.arange(3)]
+        pos1 = f2f[3 * (j + 1)[:, None] + np.arange(3)]
+        thc = f2f[3 * N + j][:, None]
+        cols = np.concatenate([pos0, pos1, pos0, pos1, thc, np.full((N - 1, 1), self.iU), np.full((N - 1, 1), self.iW)], axis=1)
+        scale = np.array([self.eps] * 13 + [1.0, 1.0])
+        is_rate = np.array([False] * 6 + [True] * 7 + [False, False])
+        return cols, scale, is_rate
+
+    def _entries(self, y, yp):
+        """Jacobian entries ``(rows, cols, vals, is_rate)`` in a fixed order (``-1``: clamped, dropped)."""
+        N, f2f = self.N, self._full2free
+        X, dX, th, U, w, Xd, thd = self.unpack(y, yp)
+        # elastic: rows/cols in full indexing; -Hessian, columns scaled by eps
+        _, er, ec, ev = rod_energy.hessian_triplets(self.ref, dX, th)
+        rows = [f2f[er]]
+        cols = [f2f[ec]]
+        vals = [-self.eps * ev]
+        rate = [np.zeros(len(ev), dtype=bool)]
+        # drag: first-order jets over the 15 local variables of each edge
+        x0, x1, v0, v1, td, Uj, wj = hydro.seed_edges(X, Xd, thd, U, w)
+        F, T, Fz, Tz = hydro.edge_loads(x0, x1, v0, v1, td, Uj, wj, self.zperp, self.rho, self.zr)
+        ecols, scale, is_rate = self._edge_maps()
+        j = np.arange(N - 1)
+        outputs = []
+        for c in range(3):
+            outputs.append((f2f[3 * j + c], 0.5 * F[c].g))
+            outputs.append((f2f[3 * (j + 1) + c], 0.5 * F[c].g))
+        outputs.append((f2f[3 * N + j], T.g))
+        if not self.held:
+            outputs.append((np.full(N - 1, self.iU), Fz.g))
+        if self.mode in ("magnetic", "motor"):
+            outputs.append((np.full(N - 1, self.iW), Tz.g))
+        for r, gmat in outputs:
+            rows.append(np.repeat(r, 15))
+            cols.append(ecols.ravel())
+            vals.append((gmat * scale).ravel())
+            rate.append(np.tile(is_rate, N - 1))
+        # head and prescribed rows
+        dU = 1.0 if self.held else -6.0 * math.pi * self.a
+        if self.mode == "magnetic":
+            dW = -8.0 * math.pi * self.a**3
+        elif self.mode == "motor":
+            dW = 0.0
+        else:
+            dW = 1.0
+        rows.append(np.array([self.iU, self.iW]))
+        cols.append(np.array([self.iU, self.iW]))
+        vals.append(np.array([dU, dW]))
+        rate.append(np.zeros(2, dtype=bool))
+        return np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), np.concatenate(rate)
+
+    def _build_pattern(self):
+        y0 = np.zeros(self.n)
+        rows, cols, _, rate = self._entries(y0, y0)
+        keep = (rows >= 0) & (cols >= 0)
+        self._keep = keep
+        rows, cols, rate = rows[keep], cols[keep], rate[keep]
+        n = self.n
+        key = cols * n + rows
+        uniq, inv = np.unique(key, return_inverse=True)
+        self.nnz = len(uniq)
+        self._slot_y = inv[~rate]
+        self._slot_yp = inv[rate]
+        self._rate = rate
+        prow = (uniq % n).astype(np.int32)
+        pcol = (uniq // n).astype(np.int64)
+        indptr = np.zeros(n + 1, dtype=np.int32)
+        np.add.at(indptr, pcol + 1, 1)
+        indptr = np.cumsum(indptr).astype(np.int32)
+        self.sparsity = sp.csc_matrix((np.ones(self.nnz), prow, indptr), shape=(n, n))
+        self.sparsity.indices = self.sparsity.indices.astype(np.int32)
+        self.sparsity.indptr = self.sparsity.indptr.astype(np.int32)
+
+    def jacobian_data(self, y, yp):
+        """``(dF/dy, dF/dyp)`` as CSC data arrays on :attr:`sparsity`."""
+        self.njac += 1
+        _, _, vals, _ = self._entries(y, yp)
+        vals = vals[self._keep]
+        r = self._rate
+        Jy = np.bincount(self._slot_y, weights=vals[~r], minlength=self.nnz)
+        Jyp = np.bincount(self._slot_yp, weights=vals[r], minlength=self.nnz)
+        return Jy, Jyp
+
+    def matrix(self, data):
+        m = self.sparsity.copy()
+        m.data = np.asarray(data, dtype=float).copy()
+        return m
+
+    # --- rigid reference --------------------------------------------------
+    def rigid_kinematics(self):
+        """``(U0, omega0)`` of the undeformed discrete helix moving rigidly (non-dimensional)."""
+        X = self.ref.x
+        Z = np.zeros_like(X)
+        zt = np.zeros(self.N - 1)
+
+        def rows(U, w):
+            _, _, Fz, Tz = self._loads(X, Z, zt, U, w)
+            return np.array(self.balances(np.sum(Fz), np.sum(Tz), U, w))
+
+        r0 = rows(0.0, 0.0)
+        A = np.column_stack([rows(1.0, 0.0) - r0, rows(0.0, 1.0) - r0])
+        U0, w0 = np.linalg.solve(A, -r0)
+        return float(U0), float(w0)
+
+    def consistent_rates(self, y):
+        """Rates ``yp`` and algebraic ``U, omega`` consistent with the shape in ``y``.
+
+        The residual is linear in the rates and in ``U, omega`` at a fixed shape,
+        so one linear solve gives them exactly.
+        """
+        from scipy.sparse.linalg import spsolve
+
+        yp = np.zeros(self.n)
+        Jy, Jyp = self.jacobian_data(y, yp)
+        alg = np.zeros(self.n)
+        alg[self.algebraic_idx] = 1.0
+        K = self.matrix(Jyp) @ sp.diags(1.0 - alg) + self.matrix(Jy) @ sp.diags(alg)
+        r = self.residual(y, yp)
+        d = spsolve(sp.csc_matrix(K), -r)
+        y = y.copy()
+        y[self.algebraic_idx] += d[self.algebraic_idx]
+        yp = d * (1.0 - alg)
+        return y, yp
