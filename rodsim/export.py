@@ -1,0 +1,572 @@
+"""VTK export of one run: shapes, theory shapes, head and transient, for ParaView.
+
+Every shape is one VTK XML unstructured grid (``.vtu``, written by meshio's
+VTU writer, binary with zlib compression) whose cells are the ``N - 1`` line
+segments of the centreline. The files of one export (``directory/``)::
+
+    reference.vtu           the stress-free discrete helix (t = 0)
+    steady.vtu              the simulated final shape (steady unless status says otherwise)
+    theory_first_order.vtu  reference + delta r of the exact first order
+    theory_closed_form.vtu  reference + delta r of the Appendix closed form, as printed
+    head.vtu                the head: sphere of radius a centred at (0, 0, -a)
+    transient.pvd           with transient=True: the time series, ParaView's collection format
+    transient/shape_0000.vtu ...  its frames
+
+Coordinates are SI metres in the frame that co-moves with the head (helix
+axis = z, clamp at s = 0). Displayed positions are ``x_ref + amplify * delta r``;
+every point-data array is physical (SI, *not* amplified, computed from the
+unamplified shape), so colours keep their meaning whatever ``amplify`` is.
+
+Point data on every filament file (N values each)
+-------------------------------------------------
+s                        arclength of the node (m)
+radius                   filament radius r (m), for ParaView's Tube filter
+displacement_sim         x_sim - x_ref (m), the simulated final shape
+displacement_theory      delta r of the exact first-order theory (m)
+displacement_difference  displacement_sim - displacement_theory (m)
+tangent                  unit tangent of the file's own (unamplified) shape: mean
+                         of the two adjacent edge tangents, normalised (ends: the edge)
+curvature                discrete curvature |kb_i| / l_i of the file's own shape,
+                         kb_i = 2 t_{i-1} x t_i / (1 + t_{i-1} . t_i), l_i the Voronoi
+                         length (1/m); end nodes copy their interior neighbour
+twist                    only on ``reference.vtu`` and ``steady.vtu`` (theory and transient
+                         frames carry no twist angles): Bergou's discrete twist strain
+                         plus the reference helix twist, ``h sin(alpha) cos(alpha)/R0 +
+                         (tau_i - taubar_i)/lbar_i``, tau_i = theta_i - theta_{i-1} + m_ref_i
+                         (m_ref: the reference twist of the transported reference frames,
+                         the same tau as the rod's elastic energy) (1/m); end nodes copy
+                         their interior neighbour
+internal_force           internal force F(s) (N), ``steady.vtu`` only (absent elsewhere)
+internal_moment          internal moment M(s) (N m), ``steady.vtu`` only (absent elsewhere)
+
+Field data (one tuple each)
+---------------------------
+The numeric swimmer parameters (``alpha_deg``, ``wavelength``, ``turns``,
+``handedness``, ``filament_radius``, ``youngs_modulus`` and/or
+``bending_stiffness``, ``twist_stiffness`` when given, ``viscosity``,
+``head_radius``, ``torque``, ``rotation_rate``), codes for the strings
+(``mode_code`` = index in :data:`rodsim.params.MODES`, ``translation_code``:
+0 free, 1 held), derived ``R0``, ``L``, ``pitch``, ``EI``, ``GJ``, ``P``,
+``reference_twist``; the run's ``U``, ``omega``, ``omega_head``, ``U0``,
+``omega0``, ``delta_U``, ``delta_omega``, ``status_code`` (index in
+:data:`rodsim.result.STATUSES`: 0 steady, 1 not_steady, 2 diverged,
+3 solver_failed), ``nodes``; ``amplify``; ``head_centre`` (3 components,
+``(0, 0, -a)``: the head is taken centred on the axis just behind the clamp);
+``shape_code`` (0 reference, 1 steady, 2 first order, 3 closed form,
+4 transient frame, 5 head); ``theory_<key>`` for every numeric value of
+``res.theory``; transient frames also carry ``TimeValue`` (s).
+
+Writes are atomic: each file goes to a hidden temporary name in its final
+directory, is fsynced, then ``os.replace``-d onto its final name, so an
+interrupted export never leaves a partial file under a final name (an old
+complete file stays in place until its replacement is complete).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import secrets
+import sys
+from pathlib import Path
+from typing import Callable
+from xml.sax.saxutils import quoteattr
+
+import meshio
+import meshio.vtu
+import numpy as np
+
+from .params import MODES, TRANSLATIONS, ConfigError
+from .result import STATUSES
+
+__all__ = [
+    "check_target",
+    "export_result",
+    "cli_register",
+    "FILAMENT_FILES",
+    "HEAD_FILE",
+    "PVD_FILE",
+    "TRANSIENT_DIR",
+    "SHAPE_CODES",
+    "head_centre",
+]
+
+FILAMENT_FILES = ("reference.vtu", "steady.vtu", "theory_first_order.vtu", "theory_closed_form.vtu")
+HEAD_FILE = "head.vtu"
+PVD_FILE = "transient.pvd"
+TRANSIENT_DIR = "transient"
+SHAPE_CODES = {"reference": 0, "steady": 1, "first_order": 2, "closed_form": 3, "transient": 4, "head": 5}
+_FRAME_FMT = "shape_{:04d}.vtu"
+_TMP_PREFIX = ".rodsim-tmp-"
+
+
+# --------------------------------------------------------------------------
+# target directory
+# --------------------------------------------------------------------------
+def check_target(directory, option: str = "--export") -> Path:
+    """Validate an output directory before a run; create nothing.
+
+    Parameters
+    ----------
+    directory : str or path-like
+        The directory the export will write into. It may exist (then it must
+        be a writable directory) or not (then its nearest existing ancestor
+        must be a writable directory: the export creates the missing levels).
+    option : str
+        The option name used in the error (``--export`` for ``rodsim run``,
+        ``--out`` for ``rodsim export``).
+
+    Returns
+    -------
+    pathlib.Path
+        The directory as a path.
+
+    Raises
+    ------
+    rodsim.params.ConfigError
+        When the path is empty, exists as something other than a directory,
+        or cannot be written (itself or the ancestor it would be created in).
+    """
+    value = directory
+    if directory is None or str(directory) == "":
+        raise ConfigError(option, value, "allowed: a directory path (existing, or creatable)")
+    p = Path(directory)
+    if p.exists():
+        if not p.is_dir():
+            raise ConfigError(option, str(value), "allowed: a directory; this path exists and is not a directory")
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise ConfigError(option, str(value), "allowed: a writable directory; this one is not writable")
+        return p
+    parent = p.absolute().parent
+    while not parent.exists():
+        if parent == parent.parent:
+            break
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(option, str(value), f"allowed: a path under a directory; {str(parent)!r} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(
+            option, str(value), f"allowed: a directory that can be created; parent {str(parent)!r} is not writable"
+        )
+    return p
+
+
+# --------------------------------------------------------------------------
+# atomic writes
+# --------------------------------------------------------------------------
+def _fsync_dir(d: Path) -> None:
+    try:
+        fd = os.open(d, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
+    """Write ``path`` through ``write(tmp)`` on a temporary name, fsync, rename.
+
+    On any exception (KeyboardInterrupt included) the temporary file is
+    removed and the exception propagates; ``path`` is untouched.
+    """
+    path = Path(path)
+    tmp = path.with_name(f"{_TMP_PREFIX}{path.name}.{os.getpid()}.{secrets.token_hex(4)}")
+    try:
+        write(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            tmp.unlink()
+        except FileNotFoundError:
+            pass
+        raise
+    _fsync_dir(path.parent)
+    return path
+
+
+def _field_data_xml(field_data: dict) -> str:
+    """``<FieldData>`` element with ASCII arrays (``repr`` digits: exact round trip)."""
+    lines = ["<FieldData>"]
+    for name, arr in field_data.items():
+        a = np.asarray(arr, dtype=np.float64)
+        a2 = a.reshape(a.shape[0], -1) if a.ndim > 1 else a.reshape(-1, 1)
+        vals = " ".join(repr(float(v)) for v in a2.ravel())
+        comps = f' NumberOfComponents="{a2.shape[1]}"' if a2.shape[1] > 1 else ""
+        lines.append(
+            f'<DataArray type="Float64" Name={quoteattr(name)} NumberOfTuples="{a2.shape[0]}"{comps} '
+            f'format="ascii">{vals}</DataArray>'
+        )
+    lines.append("</FieldData>")
+    return "\n".join(lines) + "\n"
+
+
+def _write_vtu(path: Path, mesh: meshio.Mesh) -> Path:
+    """Write ``mesh`` with meshio's VTU writer (binary, zlib), then add its field data.
+
+    meshio 5.3's VTU writer drops ``field_data``; the ``<FieldData>`` element
+    is inserted into the temporary file before it is fsynced and renamed.
+    """
+    field_data = dict(mesh.field_data)
+    bare = meshio.Mesh(mesh.points, mesh.cells, point_data=mesh.point_data)
+
+    def w(tmp: Path) -> None:
+        # meshio.vtu.write looked up at call time, so that tests can interrupt it
+        meshio.vtu.write(str(tmp), bare, binary=True, compression="zlib")
+        if not field_data:
+            return
+        text = tmp.read_text(encoding="utf-8")
+        tag = "<UnstructuredGrid>"
+        i = text.find(tag)
+        if i < 0:
+            raise RuntimeError(f"unexpected VTU layout from meshio in {tmp}")
+        i += len(tag)
+        text = text[:i] + "\n" + _field_data_xml(field_data) + text[i:]
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(text)
+
+    return _atomic_write(path, w)
+
+
+def _write_text(path: Path, text: str) -> Path:
+    def w(tmp: Path) -> None:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(text)
+
+    return _atomic_write(path, w)
+
+
+# --------------------------------------------------------------------------
+# discrete geometry
+# --------------------------------------------------------------------------
+def _edges(x: np.ndarray):
+    e = np.diff(x, axis=0)
+    le = np.linalg.norm(e, axis=1)
+    return e / le[:, None], le
+
+
+def _node_tangents(x: np.ndarray) -> np.ndarray:
+    """Unit tangents at the nodes: normalised mean of the adjacent edge tangents."""
+    t, _ = _edges(x)
+    out = np.empty_like(x)
+    out[0], out[-1] = t[0], t[-1]
+    m = t[:-1] + t[1:]
+    out[1:-1] = m / np.linalg.norm(m, axis=1, keepdims=True)
+    return out
+
+
+def _pad_ends(interior: np.ndarray) -> np.ndarray:
+    """Node values from interior values: each end copies its neighbour."""
+    return np.concatenate([interior[:1], interior, interior[-1:]])
+
+
+def _curvature(x: np.ndarray) -> np.ndarray:
+    """``|kb_i| / l_i`` at the nodes (interior formula; ends copy their neighbour)."""
+    t, le = _edges(x)
+    kb = 2.0 * np.cross(t[:-1], t[1:]) / (1.0 + np.sum(t[:-1] * t[1:], axis=1))[:, None]
+    lv = 0.5 * (le[:-1] + le[1:])
+    return _pad_ends(np.linalg.norm(kb, axis=1) / lv)
+
+
+def _reference_twist(sw) -> float:
+    """Twist of the reference helix's Frenet frame, ``h sin(alpha) cos(alpha) / R0`` (1/m)."""
+    return sw.handedness * math.sin(sw.alpha) * math.cos(sw.alpha) / sw.R0
+
+
+def _twist(sw, x_ref: np.ndarray, x: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """``h sin a cos a / R0 + (tau_i - taubar_i) / lbar_i`` at the nodes (ends copy their neighbour).
+
+    ``tau_i`` is the discrete twist of :func:`rodsim.rod.energy.bend_twist_strains`
+    (``theta_i - theta_{i-1}`` plus the reference twist of the transported
+    frames), ``taubar_i`` the same on the reference helix with ``theta = 0``.
+    The result does not depend on the choice of the first reference director.
+    """
+    from .helix import bishop_frames
+    from .rod.energy import bend_twist_strains
+
+    tbar, _ = _edges(x_ref)
+    hint = np.eye(3)[int(np.argmin(np.abs(tbar[0])))]
+    tbar, ubar = bishop_frames(x_ref, hint)
+
+    def cols(a):
+        return (a[:, 0], a[:, 1], a[:, 2])
+
+    def tau(xx, th):
+        _, _, t = bend_twist_strains(
+            cols(xx[:-2]), cols(xx[1:-1]), cols(xx[2:]), th[:-1], th[1:],
+            cols(tbar[:-1]), cols(ubar[:-1]), cols(tbar[1:]), cols(ubar[1:]),
+        )
+        return np.asarray(t, float)
+
+    zero = np.zeros(len(x_ref) - 1)
+    _, le = _edges(x_ref)
+    lbar = 0.5 * (le[:-1] + le[1:])
+    strain = (tau(x, np.asarray(theta, float)) - tau(x_ref, zero)) / lbar
+    return _pad_ends(strain + _reference_twist(sw))
+
+
+# --------------------------------------------------------------------------
+# meshes
+# --------------------------------------------------------------------------
+def head_centre(swimmer) -> np.ndarray:
+    """Centre of the head sphere, ``(0, 0, -a)``: on the helix axis, just behind the clamp end."""
+    return np.array([0.0, 0.0, -float(swimmer.head_radius)])
+
+
+def _field_data(res, amplify: float, shape: str, time: float | None = None) -> dict:
+    sw = res.swimmer
+    fd: dict[str, float | np.ndarray] = {}
+    for k, v in sw.to_dict().items():
+        if isinstance(v, bool) or v is None or isinstance(v, str):
+            continue
+        fd[k] = v
+    fd["mode_code"] = MODES.index(sw.mode)
+    fd["translation_code"] = TRANSLATIONS.index(sw.translation)
+    fd.update(R0=sw.R0, L=sw.L, pitch=sw.pitch, EI=sw.EI, GJ=sw.GJ, P=sw.P, reference_twist=_reference_twist(sw))
+    fd.update(
+        U=res.U, omega=res.omega, omega_head=res.omega_head, U0=res.U0, omega0=res.omega0,
+        delta_U=res.delta_U, delta_omega=res.delta_omega,
+        status_code=STATUSES.index(res.status) if res.status in STATUSES else -1,
+        nodes=res.nodes, amplify=amplify, shape_code=SHAPE_CODES[shape],
+    )
+    for k, v in (res.theory or {}).items():
+        if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool):
+            fd[f"theory_{k}"] = v
+    if time is not None:
+        fd["TimeValue"] = time
+    out = {k: np.array([float(v)], dtype=np.float64) for k, v in fd.items()}
+    out["head_centre"] = head_centre(sw).reshape(1, 3)
+    return out
+
+
+def _filament_mesh(res, shape: str, delta: np.ndarray, common: dict, amplify: float,
+                   theta=None, sim_loads: bool = False, time: float | None = None) -> meshio.Mesh:
+    x_phys = res.x_ref + delta
+    points = res.x_ref + amplify * delta
+    n = len(points)
+    cells = [("line", np.column_stack([np.arange(n - 1), np.arange(1, n)]).astype(np.int64))]
+    pd = dict(common)
+    pd["tangent"] = _node_tangents(x_phys)
+    pd["curvature"] = _curvature(x_phys)
+    if theta is not None:
+        pd["twist"] = _twist(res.swimmer, res.x_ref, x_phys, theta)
+    if sim_loads:
+        pd["internal_force"] = np.asarray(res.internal_force, float)
+        pd["internal_moment"] = np.asarray(res.internal_moment, float)
+    return meshio.Mesh(points, cells, point_data=pd, field_data=_field_data(res, amplify, shape, time))
+
+
+def _head_mesh(res, amplify: float, n_lat: int = 24, n_lon: int = 48) -> meshio.Mesh:
+    """Triangulated sphere of radius a at (0, 0, -a); a single vertex of radius 0 when a = 0."""
+    a = float(res.swimmer.head_radius)
+    c = head_centre(res.swimmer)
+    fd = _field_data(res, amplify, "head")
+    if a == 0.0:
+        return meshio.Mesh(c.reshape(1, 3), [("vertex", np.zeros((1, 1), np.int64))],
+                           point_data={"radius": np.zeros(1)}, field_data=fd)
+    th = np.linspace(0.0, math.pi, n_lat + 1)[1:-1]
+    ph = np.linspace(0.0, 2 * math.pi, n_lon, endpoint=False)
+    T, Ph = np.meshgrid(th, ph, indexing="ij")
+    ring = np.column_stack([np.sin(T).ravel() * np.cos(Ph).ravel(), np.sin(T).ravel() * np.sin(Ph).ravel(),
+                            np.cos(T).ravel()])
+    normals = np.vstack([[0.0, 0.0, 1.0], ring, [0.0, 0.0, -1.0]])
+    pts = c + a * normals
+    tri = []
+    north, south = 0, len(normals) - 1
+
+    def idx(i, j):
+        return 1 + i * n_lon + (j % n_lon)
+
+    for j in range(n_lon):
+        tri.append((north, idx(0, j), idx(0, j + 1)))
+        tri.append((south, idx(n_lat - 2, j + 1), idx(n_lat - 2, j)))
+    for i in range(n_lat - 2):
+        for j in range(n_lon):
+            tri.append((idx(i, j), idx(i + 1, j), idx(i + 1, j + 1)))
+            tri.append((idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)))
+    pd = {"radius": np.full(len(pts), a), "normals": normals}
+    return meshio.Mesh(pts, [("triangle", np.array(tri, np.int64))], point_data=pd, field_data=fd)
+
+
+def _transient_frames(res) -> list[tuple[float, np.ndarray]]:
+    """``res.transient`` with strictly increasing times.
+
+    Samples are ordered by time (stable); of samples with equal times only the
+    last is kept (the solver appends the polished steady state at the time of
+    its last step, which may also have been sampled).
+    """
+    frames = sorted(((float(t), np.asarray(x, float)) for t, x in res.transient), key=lambda f: f[0])
+    out: list[tuple[float, np.ndarray]] = []
+    for t, x in frames:
+        if not math.isfinite(t):
+            continue
+        if out and t == out[-1][0]:
+            out[-1] = (t, x)
+        else:
+            out.append((t, x))
+    return out
+
+
+def _pvd_text(entries: list[tuple[float, str]]) -> str:
+    lines = [
+        '<?xml version="1.0"?>',
+        '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
+        "  <Collection>",
+    ]
+    for t, rel in entries:
+        lines.append(f'    <DataSet timestep="{t!r}" group="" part="0" file={quoteattr(rel)}/>')
+    lines += ["  </Collection>", "</VTKFile>", ""]
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------
+# public API
+# --------------------------------------------------------------------------
+def export_result(res, directory, amplify: float = 1.0, transient: bool = False) -> list[Path]:
+    """Write the shapes of one run as VTK XML files for ParaView.
+
+    Parameters
+    ----------
+    res : rodsim.result.Result
+        A finished run (``s``, ``x_ref``, ``x``, ``theta``, internal loads);
+        ``res.theory`` (from :func:`rodsim.theory.summary`) is copied into the
+        field data when present.
+    directory : str or path-like
+        Output directory, created (with parents) when missing.
+    amplify : float
+        Displacement amplification of the displayed shapes: points are
+        ``x_ref + amplify * delta r`` (recorded as field data ``amplify``).
+        Point-data arrays stay physical (unamplified).
+    transient : bool
+        Also write ``transient/shape_NNNN.vtu`` (one per sample of
+        ``res.transient``, times strictly increasing) and the collection
+        ``transient.pvd`` (written last). Frames ``shape_NNNN.vtu`` of an
+        earlier export to the same directory beyond the new count are removed.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written, in order: the four filament files, ``head.vtu``,
+        then (transient) the frames and ``transient.pvd``.
+
+    Raises
+    ------
+    rodsim.params.ConfigError
+        For an invalid ``directory`` or ``amplify``.
+    ValueError
+        When ``res`` carries no shape, or ``transient=True`` without samples.
+    """
+    from . import theory
+
+    try:
+        amp = float(amplify)
+    except (TypeError, ValueError):
+        raise ConfigError("--amplify", amplify, "allowed: a finite number > 0") from None
+    if isinstance(amplify, bool) or not math.isfinite(amp) or amp <= 0.0:
+        raise ConfigError("--amplify", amplify, "allowed: a finite number > 0")
+    if res.x is None or res.x_ref is None or res.s is None:
+        raise ValueError("export_result: the result carries no shape (x, x_ref, s)")
+    if transient and not res.transient:
+        raise ValueError("export_result: transient=True needs res.transient (run with transient_samples > 0)")
+    out_dir = check_target(directory)
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    sw = res.swimmer
+    s = np.asarray(res.s, float)
+    x_ref = np.asarray(res.x_ref, float)
+    d_sim = np.asarray(res.x, float) - x_ref
+    d_fo = np.asarray(theory.first_order_shape(sw, s), float)
+    d_cf = np.asarray(theory.closed_form_shape(sw, s), float)
+    common = {
+        "s": s,
+        "radius": np.full(len(s), float(sw.filament_radius)),
+        "displacement_sim": d_sim,
+        "displacement_theory": d_fo,
+        "displacement_difference": d_sim - d_fo,
+    }
+    zero_theta = np.zeros(len(s) - 1)
+    written: list[Path] = []
+    jobs = [
+        ("reference.vtu", _filament_mesh(res, "reference", np.zeros_like(d_sim), common, amp, theta=zero_theta)),
+        ("steady.vtu", _filament_mesh(res, "steady", d_sim, common, amp, theta=res.theta, sim_loads=True)),
+        ("theory_first_order.vtu", _filament_mesh(res, "first_order", d_fo, common, amp)),
+        ("theory_closed_form.vtu", _filament_mesh(res, "closed_form", d_cf, common, amp)),
+        (HEAD_FILE, _head_mesh(res, amp)),
+    ]
+    for name, mesh in jobs:
+        written.append(_write_vtu(out_dir / name, mesh))
+
+    if transient:
+        frames = _transient_frames(res)
+        tdir = out_dir / TRANSIENT_DIR
+        tdir.mkdir(exist_ok=True)
+        entries = []
+        for k, (t, x) in enumerate(frames):
+            name = _FRAME_FMT.format(k)
+            mesh = _filament_mesh(res, "transient", x - x_ref, common, amp, time=t)
+            written.append(_write_vtu(tdir / name, mesh))
+            entries.append((t, f"{TRANSIENT_DIR}/{name}"))
+        written.append(_write_text(out_dir / PVD_FILE, _pvd_text(entries)))
+        keep = {e[1].split("/")[-1] for e in entries}
+        for old in tdir.glob("shape_[0-9][0-9][0-9][0-9].vtu"):
+            if old.name not in keep:
+                old.unlink()
+    return written
+
+
+def cli_register(subparsers):
+    """Add the subcommand ``rodsim export`` and return its handler.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``add_subparsers()`` object of the ``rodsim`` parser.
+
+    Returns
+    -------
+    callable
+        ``handler(args) -> int``: runs the case, exports it and prints the
+        written paths, one a line; exit status 0 when steady, 1 otherwise.
+        It raises :class:`rodsim.params.ConfigError` for bad inputs (before
+        the run), for the caller's usual one-line error and status 2.
+    """
+    from . import cli
+
+    p = subparsers.add_parser("export", help="run one swimmer and write VTK files for ParaView")
+    cli._add_case_args(p)
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
+    p.add_argument("--amplify", type=float, default=1.0,
+                   help="displacement amplification of the displayed shapes (default 1)")
+    p.add_argument("--transient", action="store_true",
+                   help="also write the transient as transient.pvd + transient/shape_*.vtu")
+
+    def handler(args) -> int:
+        from . import theory
+        from .solve import run
+
+        swimmer, numerics = cli._case_from_args(args)
+        check_target(args.out, "--out")
+        amp = args.amplify
+        if not math.isfinite(amp) or amp <= 0.0:
+            raise ConfigError("--amplify", amp, "allowed: a finite number > 0")
+        res = run(swimmer, numerics, transient_samples=60 if args.transient else 0)
+        res.theory = theory.summary(swimmer)
+        if args.transient and not res.transient:
+            print(f"rodsim export: no transient samples ({res.status}: {res.message}); writing the shapes only",
+                  file=sys.stderr)
+        paths = export_result(res, args.out, amplify=amp, transient=bool(args.transient and res.transient))
+        for path in paths:
+            print(path)
+        if res.status != "steady":
+            print(f"rodsim export: status {res.status}: {res.message}", file=sys.stderr)
+        return 0 if res.status == "steady" else 1
+
+    return handler
