@@ -1,17 +1,25 @@
 """Hydrodynamic load: resistive-force theory on the current shape, and the head.
 
-Per edge ``j`` (midpoint rule, second order in the node spacing), with the
-current chord tangent ``t_j``, length ``|e_j|`` and midpoint lab velocity
-``V = (xdot_j + xdot_{j+1})/2 + omega e_z x x_mid + U e_z``:
+Per node ``i`` (lumped: trapezoidal rule, second order in the node spacing),
+with the current node tangent ``t_i`` (normalised sum of the adjacent chord
+tangents; the single chord at an end), Voronoi length ``l_i`` (half the
+adjacent current chord lengths) and lab velocity
+``V_i = xdot_i + omega e_z x x_i + U e_z``:
 
 * force (eq. RFT with ``zeta_par = rho zeta_perp``)
-  ``F_j = -zeta_perp |e_j| [V - (1 - rho)(t_j . V) t_j]``, shared equally
-  by the two nodes;
+  ``F_i = -zeta_perp l_i [V_i - (1 - rho)(t_i . V_i) t_i]``;
+
+per edge ``j``:
+
 * viscous torque about the tangent ``N_j = -zeta_r |e_j| (omega t_j . e_z +
   thetadot_j) t_j``. ``thetadot_j`` is the spin of the material frame
   relative to the edge's reference director; the director's own spin under
   shape change is left out, which alters the transient only (it vanishes in
   the steady state, where all rates are zero).
+
+Lumping the drag on the nodes (rather than on edge midpoints) matters: with
+midpoint velocities ``(xdot_j + xdot_{j+1})/2`` the zigzag mode of the nodes
+feels no drag and the DAE loses its index-1 structure.
 
 The head is a sphere of radius ``a`` on the axis: force ``-6 pi mu a U e_z``
 and torque ``-8 pi mu a^3 omega_head e_z``.
@@ -25,9 +33,19 @@ import numpy as np
 
 from .rod import jet as J
 
-__all__ = ["lighthill_coefficients", "edge_loads", "head_force", "head_torque", "N_LOCAL"]
+__all__ = [
+    "lighthill_coefficients",
+    "node_loads",
+    "edge_twist_loads",
+    "loads",
+    "head_force",
+    "head_torque",
+    "N_NODE",
+    "N_EDGE",
+]
 
-N_LOCAL = 15  # x_j(3) x_{j+1}(3) xdot_j(3) xdot_{j+1}(3) thetadot_j U omega
+N_NODE = 14  # x_{i-1}(3) x_i(3) x_{i+1}(3) xdot_i(3) U omega
+N_EDGE = 8  # x_j(3) x_{j+1}(3) thetadot_j omega
 
 
 def lighthill_coefficients(mu, Lam, r):
@@ -38,43 +56,92 @@ def lighthill_coefficients(mu, Lam, r):
     return zperp, zpar, zpar / zperp
 
 
-def edge_loads(x0, x1, v0, v1, thdot, U, omega, zeta_perp, rho, zeta_r):
-    """Loads of each edge (tuples of components; arrays or Jets).
+def node_loads(xm, xc, xp, v, U, omega, wm, wp, zeta_perp, rho):
+    """RFT force on each node (tuples of components; arrays or Jets).
+
+    ``wm``, ``wp`` (0 or 1) switch the previous / next chord on, so the end
+    nodes use their single chord.
 
     Returns
     -------
-    F : 3-tuple, RFT force on the edge.
-    T : twisting torque about the tangent (acts on ``theta_j``).
-    Fz, Tz : the edge's contribution to the swimmer's z force and z torque
-        (torque about the origin: ``(x_mid x F)_z + T t_z``).
+    F : 3-tuple, force on the node.
+    Fz, Tz : its z force and z torque about the origin, ``(x_i x F_i)_z``.
     """
+    em = J.vsub(xc, xm)
+    ep = J.vsub(xp, xc)
+    lm = J.sqrt(J.dot(em, em))
+    lp = J.sqrt(J.dot(ep, ep))
+    im, ip = wm / lm, wp / lp
+    tt = tuple(em[m] * im + ep[m] * ip for m in range(3))
+    it = 1.0 / J.sqrt(J.dot(tt, tt))
+    t = tuple(tt[m] * it for m in range(3))
+    ell = 0.5 * (lm * wm + lp * wp)
+    V = (v[0] - omega * xc[1], v[1] + omega * xc[0], v[2] + U)
+    k = (1.0 - rho) * J.dot(t, V)
+    c = (-zeta_perp) * ell
+    F = tuple(c * (V[m] - k * t[m]) for m in range(3))
+    Tz = xc[0] * F[1] - xc[1] * F[0]
+    return F, F[2], Tz
+
+
+def edge_twist_loads(x0, x1, thdot, omega, zeta_r):
+    """Viscous torque ``T_j`` about each edge tangent, and its z component ``T_j t_z``."""
     e = J.vsub(x1, x0)
     le = J.sqrt(J.dot(e, e))
-    inv = 1.0 / le
-    t = tuple(e[m] * inv for m in range(3))
-    xm = tuple(0.5 * (x0[m] + x1[m]) for m in range(3))
-    V = (
-        0.5 * (v0[0] + v1[0]) - omega * xm[1],
-        0.5 * (v0[1] + v1[1]) + omega * xm[0],
-        0.5 * (v0[2] + v1[2]) + U,
-    )
-    tV = J.dot(t, V)
-    c = (-zeta_perp) * le
-    k = (1.0 - rho) * tV
-    F = tuple(c * (V[m] - k * t[m]) for m in range(3))
-    T = ((-zeta_r) * le) * (omega * t[2] + thdot)
-    Tz = xm[0] * F[1] - xm[1] * F[0] + T * t[2]
-    return F, T, F[2], Tz
+    tz = e[2] / le
+    T = ((-zeta_r) * le) * (omega * tz + thdot)
+    return T, T * tz
 
 
-def seed_edges(X, Xdot, thdot, U, omega):
-    """Local variables of every edge as first-order Jets (``N_LOCAL`` each)."""
+def node_neighbours(X):
+    """``(X_prev, X_next, wm, wp)``; an end node's missing neighbour is mirrored and switched off."""
+    Xm = np.empty_like(X)
+    Xp = np.empty_like(X)
+    Xm[1:] = X[:-1]
+    Xm[0] = 2 * X[0] - X[1]
+    Xp[:-1] = X[1:]
+    Xp[-1] = 2 * X[-1] - X[-2]
+    wm = np.ones(len(X))
+    wp = np.ones(len(X))
+    wm[0] = 0.0
+    wp[-1] = 0.0
+    return Xm, Xp, wm, wp
+
+
+def _c(a):
+    return (a[:, 0], a[:, 1], a[:, 2])
+
+
+def loads(X, Xd, thd, U, omega, zeta_perp, rho, zeta_r):
+    """All loads as arrays.
+
+    Returns
+    -------
+    F : (N, 3) node forces.
+    T : (N-1,) torques about the edge tangents.
+    Fz, Tz : the filament's total z force and z torque about the origin.
+    """
+    Xm, Xp, wm, wp = node_neighbours(X)
+    F, Fz, Tz = node_loads(_c(Xm), _c(X), _c(Xp), _c(Xd), U, omega, wm, wp, zeta_perp, rho)
+    T, Tzt = edge_twist_loads(_c(X[:-1]), _c(X[1:]), thd, omega, zeta_r)
+    return np.stack(F, axis=1), T, float(np.sum(Fz)), float(np.sum(Tz) + np.sum(Tzt))
+
+
+def seed_nodes(X, Xd, U, omega):
+    """Local variables of every node's drag stencil as first-order Jets (``N_NODE`` each)."""
+    Xm, Xp, wm, wp = node_neighbours(X)
+    n = X.shape[0]
+    vals = np.concatenate([Xm, X, Xp, Xd, np.full((n, 1), U), np.full((n, 1), omega)], axis=1)
+    v = J.seed(vals, N_NODE, False)
+    return (v[0], v[1], v[2]), (v[3], v[4], v[5]), (v[6], v[7], v[8]), (v[9], v[10], v[11]), v[12], v[13], wm, wp
+
+
+def seed_edges(X, thd, omega):
+    """Local variables of every edge's twist-drag stencil as first-order Jets (``N_EDGE`` each)."""
     n = X.shape[0] - 1
-    vals = np.concatenate(
-        [X[:-1], X[1:], Xdot[:-1], Xdot[1:], thdot[:, None], np.full((n, 1), U), np.full((n, 1), omega)], axis=1
-    )
-    v = J.seed(vals, N_LOCAL, False)
-    return (v[0], v[1], v[2]), (v[3], v[4], v[5]), (v[6], v[7], v[8]), (v[9], v[10], v[11]), v[12], v[13], v[14]
+    vals = np.concatenate([X[:-1], X[1:], thd[:, None], np.full((n, 1), omega)], axis=1)
+    v = J.seed(vals, N_EDGE, False)
+    return (v[0], v[1], v[2]), (v[3], v[4], v[5]), v[6], v[7]
 
 
 def head_force(U, a):

@@ -263,6 +263,7 @@ class Numerics:
     steady_tol: float = 1e-7
     max_steps: int = 20000
     newton_tol: float = 1e-12
+    ramp_time: float = 0.0
 
     def __post_init__(self):
         if self.nodes is not None:
@@ -281,6 +282,9 @@ class Numerics:
         if v >= 1.0:
             raise ConfigError("numerics.steady_tol", v, "must be in (0, 1)")
         _integer("numerics.max_steps", self.max_steps, 10, 10_000_000)
+        v = _finite("numerics.ramp_time", self.ramp_time)
+        if not 0.0 <= v <= 10.0:
+            raise ConfigError("numerics.ramp_time", v, "must be in [0, 10] (units of T_relax; 0: impulsive)")
         v = _positive("numerics.newton_tol", self.newton_tol)
         if v >= 1e-3:
             raise ConfigError("numerics.newton_tol", v, "must be in (0, 1e-3)")
@@ -297,7 +301,7 @@ class Numerics:
 
 MIN_NODES = 8
 MAX_NODES = 20000
-DEFAULT_NODES = 161
+DEFAULT_NODES = 201
 
 PRESETS: dict[str, dict[str, Any]] = {
     # artificial bacterial flagellum, figure Figure_Lighthill_Artif_U0UtotdeltaU

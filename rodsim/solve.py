@@ -126,9 +126,14 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
     t_relax = dae.zperp / (dae.EI * T_RELAX_FACTOR)
     t_max = numerics.t_max / sc.time if numerics.t_max is not None else 200.0 * t_relax
 
+    t_on = numerics.ramp_time * t_relax
+
+    def ramp(tt):
+        return 1.0 if t_on == 0.0 else -math.expm1(-tt / t_on)
+
     y0 = np.zeros(dae.n)
-    y0[dae.iU], y0[dae.iW] = U0, w0
-    y, yp = dae.consistent_rates(y0)
+    y0[dae.iU], y0[dae.iW] = U0 * ramp(0.0), w0 * ramp(0.0)
+    y, yp = dae.consistent_rates(y0, drive=ramp(0.0))
     state = {"y": y.copy(), "yp": yp.copy(), "bad": None}
     deadline = t_start + numerics.wall_time_max
 
@@ -136,7 +141,7 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
         if state["bad"] is not None:
             res[:] = 0.0
             return
-        r = dae.residual(yy, yyp)
+        r = dae.residual(yy, yyp, drive=ramp(t))
         if not np.all(np.isfinite(r)):
             # IDA cannot be told to stop from a callback without risk; hand it a
             # harmless residual and end the run after this step
@@ -274,26 +279,25 @@ def _make_result(dae: SwimmerDAE, swimmer, numerics, status, message, y, U0, w0)
     sc = dae.scales
     X, _, th, U, w, _, _ = dae.unpack(y)
     N = dae.N
-    zero = np.zeros((N, 3))
-    F, T, Fz, Tz = dae._loads(X, zero, np.zeros(N - 1), U, w)
-    Fe = np.stack(F, axis=1)
-    # F(s) = int_s^L f: edges beyond node i (eq. Fintegral)
-    Fint = np.zeros((N, 3))
-    Fint[:-1] = np.cumsum(Fe[::-1], axis=0)[::-1]
+    Fn, T, _, Tz = dae._loads(X, np.zeros((N, 3)), np.zeros(N - 1), U, w)
+    # F(s) = int_s^L f (eq. Fintegral): the loads of the nodes beyond s, half of node i's own
+    tail = np.cumsum(Fn[::-1], axis=0)[::-1]
+    Fint = tail - 0.5 * Fn
     # M(s) + r x F = int_s^L (r x f + N) (eq. Mintegral)
-    xm = 0.5 * (X[:-1] + X[1:])
     e = np.diff(X, axis=0)
     t = e / np.linalg.norm(e, axis=1, keepdims=True)
-    mom = np.cross(xm, Fe) + T[:, None] * t
-    Mint = np.zeros((N, 3))
-    Mint[:-1] = np.cumsum(mom[::-1], axis=0)[::-1]
-    Mint -= np.cross(X, Fint)
+    mom_n = np.cross(X, Fn)
+    Mtail = np.cumsum(mom_n[::-1], axis=0)[::-1] - 0.5 * mom_n
+    Ne = T[:, None] * t
+    Ntail = np.zeros((N, 3))
+    Ntail[:-1] = np.cumsum(Ne[::-1], axis=0)[::-1]
+    Mint = Mtail + Ntail - np.cross(X, Fint)
     if swimmer.mode == "motor":
         w_head = -swimmer.torque / (8.0 * math.pi * swimmer.viscosity * swimmer.head_radius**3)
     else:
         w_head = w * sc.rate
     if swimmer.mode == "rotation":
-        torque = -(np.sum(Tz) + head_torque(w, dae.a)) * sc.torque
+        torque = -(Tz + head_torque(w, dae.a)) * sc.torque
     else:
         torque = swimmer.torque
     return Result(

@@ -112,55 +112,56 @@ class SwimmerDAE:
 
     # --- residual ---------------------------------------------------------
     def _loads(self, X, Xd, thd, U, w):
-        return hydro.edge_loads(
-            (X[:-1, 0], X[:-1, 1], X[:-1, 2]), (X[1:, 0], X[1:, 1], X[1:, 2]),
-            (Xd[:-1, 0], Xd[:-1, 1], Xd[:-1, 2]), (Xd[1:, 0], Xd[1:, 1], Xd[1:, 2]),
-            thd, U, w, self.zperp, self.rho, self.zr,
-        )
+        return hydro.loads(X, Xd, thd, U, w, self.zperp, self.rho, self.zr)
 
-    def balances(self, Fz, Tz, U, w):
-        """Residuals of the ``U`` and ``omega`` rows from the filament's total z force and torque."""
+    def balances(self, Fz, Tz, U, w, drive=1.0):
+        """Residuals of the ``U`` and ``omega`` rows from the filament's total z force and torque.
+
+        ``drive`` in [0, 1] scales the applied torque (or prescribed rate): the
+        switch-on ramp of the transient; 1 in the steady equations.
+        """
         if self.held:
             rU = U
         else:
             rU = Fz + hydro.head_force(U, self.a)
         if self.mode == "magnetic":
-            rW = self.sign_M + Tz + hydro.head_torque(w, self.a)
+            rW = drive * self.sign_M + Tz + hydro.head_torque(w, self.a)
         elif self.mode == "motor":
-            rW = self.sign_M + Tz
+            rW = drive * self.sign_M + Tz
         else:
-            rW = w - self.omega_given
+            rW = w - drive * self.omega_given
         return rU, rW
 
-    def residual(self, y, yp, out=None):
+    def residual(self, y, yp, out=None, drive=1.0):
         self.nres += 1
         X, dX, th, U, w, Xd, thd = self.unpack(y, yp)
         N = self.N
         g = rod_energy.gradient(self.ref, dX, th)
-        F, T, Fz, Tz = self._loads(X, Xd, thd, U, w)
-        Fn = np.zeros((N, 3))
-        Fe = 0.5 * np.stack(F, axis=1)
-        Fn[:-1] += Fe
-        Fn[1:] += Fe
+        Fn, T, Fz, Tz = self._loads(X, Xd, thd, U, w)
         r = np.empty(self.n) if out is None else out
         r[self.pos_idx] = (Fn - g[: 3 * N].reshape(N, 3))[2:]
         r[self.th_idx] = (T - g[3 * N :])[1:]
-        r[self.iU], r[self.iW] = self.balances(np.sum(Fz), np.sum(Tz), U, w)
+        r[self.iU], r[self.iW] = self.balances(Fz, Tz, U, w, drive)
         return r
 
     # --- Jacobian ---------------------------------------------------------
-    def _edge_maps(self):
-        """For each edge's 15 local variables: free column (or -1), scale, and whether it is a rate."""
-        N = self.N
+    def _stencil_maps(self):
+        """Free columns (or -1), column scales and rate flags of the drag stencils' local variables."""
+        N, f2f = self.N, self._full2free
+        i = np.arange(N)
+        pos = lambda k: f2f[3 * k[:, None] + np.arange(3)]  # noqa: E731
+        prev = pos(np.maximum(i - 1, 0))
+        prev[0] = -1  # the mirrored ghost carries zero weight
+        nxt = pos(np.minimum(i + 1, N - 1))
+        nxt[-1] = -1
+        ncols = np.concatenate([prev, pos(i), nxt, pos(i), np.full((N, 1), self.iU), np.full((N, 1), self.iW)], axis=1)
+        nscale = np.array([self.eps] * 12 + [1.0, 1.0])
+        nrate = np.array([False] * 9 + [True] * 3 + [False, False])
         j = np.arange(N - 1)
-        f2f = self._full2free
-        pos0 = f2f[3 * j[:, None] + np.arange(3)]
-        pos1 = f2f[3 * (j + 1)[:, None] + np.arange(3)]
-        thc = f2f[3 * N + j][:, None]
-        cols = np.concatenate([pos0, pos1, pos0, pos1, thc, np.full((N - 1, 1), self.iU), np.full((N - 1, 1), self.iW)], axis=1)
-        scale = np.array([self.eps] * 13 + [1.0, 1.0])
-        is_rate = np.array([False] * 6 + [True] * 7 + [False, False])
-        return cols, scale, is_rate
+        ecols = np.concatenate([pos(j), pos(j + 1), f2f[3 * N + j][:, None], np.full((N - 1, 1), self.iW)], axis=1)
+        escale = np.array([self.eps] * 7 + [1.0])
+        erate = np.array([False] * 6 + [True, False])
+        return (ncols, nscale, nrate), (ecols, escale, erate)
 
     def _entries(self, y, yp):
         """Jacobian entries ``(rows, cols, vals, is_rate)`` in a fixed order (``-1``: clamped, dropped)."""
@@ -172,25 +173,27 @@ class SwimmerDAE:
         cols = [f2f[ec]]
         vals = [-self.eps * ev]
         rate = [np.zeros(len(ev), dtype=bool)]
-        # drag: first-order jets over the 15 local variables of each edge
-        x0, x1, v0, v1, td, Uj, wj = hydro.seed_edges(X, Xd, thd, U, w)
-        F, T, Fz, Tz = hydro.edge_loads(x0, x1, v0, v1, td, Uj, wj, self.zperp, self.rho, self.zr)
-        ecols, scale, is_rate = self._edge_maps()
-        j = np.arange(N - 1)
-        outputs = []
-        for c in range(3):
-            outputs.append((f2f[3 * j + c], 0.5 * F[c].g))
-            outputs.append((f2f[3 * (j + 1) + c], 0.5 * F[c].g))
-        outputs.append((f2f[3 * N + j], T.g))
+        # drag: first-order jets over the local variables of each node / edge stencil
+        (ncols, nscale, nrate), (ecols, escale, erate) = self._stencil_maps()
+        xm, xc, xp, v, Uj, wj, wm, wp = hydro.seed_nodes(X, Xd, U, w)
+        F, Fz, Tzn = hydro.node_loads(xm, xc, xp, v, Uj, wj, wm, wp, self.zperp, self.rho)
+        x0, x1, td, we = hydro.seed_edges(X, thd, w)
+        T, Tze = hydro.edge_twist_loads(x0, x1, td, we, self.zr)
+        i, j = np.arange(N), np.arange(N - 1)
+        node_out = [(f2f[3 * i + c], F[c].g) for c in range(3)]
+        edge_out = [(f2f[3 * N + j], T.g)]
         if not self.held:
-            outputs.append((np.full(N - 1, self.iU), Fz.g))
+            node_out.append((np.full(N, self.iU), Fz.g))
         if self.mode in ("magnetic", "motor"):
-            outputs.append((np.full(N - 1, self.iW), Tz.g))
-        for r, gmat in outputs:
-            rows.append(np.repeat(r, 15))
-            cols.append(ecols.ravel())
-            vals.append((gmat * scale).ravel())
-            rate.append(np.tile(is_rate, N - 1))
+            node_out.append((np.full(N, self.iW), Tzn.g))
+            edge_out.append((np.full(N - 1, self.iW), Tze.g))
+        for outs, cmap, scale, is_rate in ((node_out, ncols, nscale, nrate), (edge_out, ecols, escale, erate)):
+            k = len(scale)
+            for r, gmat in outs:
+                rows.append(np.repeat(r, k))
+                cols.append(cmap.ravel())
+                vals.append((gmat * scale).ravel())
+                rate.append(np.tile(is_rate, len(r)))
         # head and prescribed rows
         dU = 1.0 if self.held else -6.0 * math.pi * self.a
         if self.mode == "magnetic":
@@ -251,14 +254,14 @@ class SwimmerDAE:
 
         def rows(U, w):
             _, _, Fz, Tz = self._loads(X, Z, zt, U, w)
-            return np.array(self.balances(np.sum(Fz), np.sum(Tz), U, w))
+            return np.array(self.balances(Fz, Tz, U, w))
 
         r0 = rows(0.0, 0.0)
         A = np.column_stack([rows(1.0, 0.0) - r0, rows(0.0, 1.0) - r0])
         U0, w0 = np.linalg.solve(A, -r0)
         return float(U0), float(w0)
 
-    def consistent_rates(self, y):
+    def consistent_rates(self, y, drive=1.0):
         """Rates ``yp`` and algebraic ``U, omega`` consistent with the shape in ``y``.
 
         The residual is linear in the rates and in ``U, omega`` at a fixed shape,
@@ -271,7 +274,7 @@ class SwimmerDAE:
         alg = np.zeros(self.n)
         alg[self.algebraic_idx] = 1.0
         K = self.matrix(Jyp) @ sp.diags(1.0 - alg) + self.matrix(Jy) @ sp.diags(alg)
-        r = self.residual(y, yp)
+        r = self.residual(y, yp, drive=drive)
         d = spsolve(sp.csc_matrix(K), -r)
         y = y.copy()
         y[self.algebraic_idx] += d[self.algebraic_idx]

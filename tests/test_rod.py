@@ -1,0 +1,103 @@
+"""Discrete elastic rod: exact derivatives, stress-free reference, invariance."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from rodsim.helix import discretise, frenet_frame
+from rodsim.rod import energy as E
+
+
+def _rod(N=25, alpha=np.radians(40), h=1, turns=3, GJ=0.8):
+    Lam = 1.0 / turns
+    R0 = Lam * np.sin(alpha) / (2 * np.pi)
+    s, x = discretise(1.0, N, R0, Lam, h, Lam * np.cos(alpha))
+    d1, _, _ = frenet_frame(s[:1], alpha, Lam, h)
+    return E.make_reference(x, d1[0], EI=1.0, GJ=GJ, EA=50.0)
+
+
+def _perturbed(ref, amp=1e-2, seed=0):
+    rng = np.random.default_rng(seed)
+    N = ref.n_nodes
+    return amp * rng.standard_normal((N, 3)), 10 * amp * rng.standard_normal(N - 1)
+
+
+def _split(z, N):
+    return z[: 3 * N].reshape(N, 3), z[3 * N :]
+
+
+@pytest.mark.parametrize("h", [1, -1])
+def test_reference_helix_is_stress_free(h):
+    ref = _rod(h=h)
+    g = E.gradient(ref, np.zeros_like(ref.x), np.zeros(ref.n_nodes - 1))
+    # forces are O(EA * eps_machine) at worst: round-off
+    assert np.max(np.abs(g)) < 1e-11
+    assert E.energy(ref, np.zeros_like(ref.x), np.zeros(ref.n_nodes - 1)) < 1e-24
+
+
+def test_gradient_matches_central_differences():
+    ref = _rod()
+    dX, th = _perturbed(ref)
+    N = ref.n_nodes
+    z = np.concatenate([dX.ravel(), th])
+    g = E.gradient(ref, dX, th)
+    h = 1e-6
+    fd = np.empty_like(z)
+    for k in range(len(z)):
+        e = np.zeros_like(z)
+        e[k] = h
+        fd[k] = (E.energy(ref, *_split(z + e, N)) - E.energy(ref, *_split(z - e, N))) / (2 * h)
+    # central differences: error ~ h^2 E''' + eps E / h ~ 1e-9 relative here
+    assert np.max(np.abs(fd - g)) < 1e-7 * np.max(np.abs(g))
+
+
+def test_hessian_matches_differences_of_gradient():
+    ref = _rod(N=15)
+    dX, th = _perturbed(ref)
+    N = ref.n_nodes
+    z = np.concatenate([dX.ravel(), th])
+    g, r, c, v = E.hessian_triplets(ref, dX, th)
+    assert np.allclose(g, E.gradient(ref, dX, th), rtol=0, atol=1e-14 * np.max(np.abs(g)))
+    H = sp.coo_matrix((v, (r, c)), shape=(len(z), len(z))).toarray()
+    h = 1e-6
+    fd = np.empty((len(z), len(z)))
+    for k in range(len(z)):
+        e = np.zeros_like(z)
+        e[k] = h
+        fd[:, k] = (E.gradient(ref, *_split(z + e, N)) - E.gradient(ref, *_split(z - e, N))) / (2 * h)
+    assert np.max(np.abs(fd - H)) < 1e-7 * np.max(np.abs(H))
+    assert np.max(np.abs(H - H.T)) < 1e-10 * np.max(np.abs(H))
+
+
+def test_energy_invariant_under_rigid_motions():
+    ref = _rod()
+    dX, th = _perturbed(ref)
+    X = ref.x + dX
+    E0 = E.energy(ref, dX, th)
+    # translation
+    assert E.energy(ref, dX + np.array([0.3, -0.2, 0.5]), th) == pytest.approx(E0, rel=1e-12)
+    # rotation of the whole configuration, reference frames included
+    rng = np.random.default_rng(3)
+    Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    Q *= np.sign(np.linalg.det(Q))
+    rot = E.RodReference(
+        ref.x @ Q.T, ref.tbar @ Q.T, ref.ubar @ Q.T, ref.ebar, ref.lbar, ref.kbar1, ref.kbar2, ref.taubar,
+        ref.EI, ref.GJ, ref.EA,
+    )
+    assert E.energy(rot, X @ Q.T - rot.x, th) == pytest.approx(E0, rel=1e-10)
+    # and a rotation of the positions alone is not a rigid motion of the material frames
+    assert abs(E.energy(ref, X @ Q.T - ref.x, th) - E0) > 1e-3 * E0
+
+
+def test_uniform_twist_costs_twist_energy_only():
+    # a uniform rotation of every material frame about its tangent by the same
+    # angle is a rigid rotation only for a straight rod; here theta_j = c j
+    # produces twist c per node: E = GJ c^2 / (2 l) per interior node
+    ref = _rod(N=21)
+    N = ref.n_nodes
+    c = 1e-4
+    th = c * np.arange(N - 1)
+    # bending energy changes at O(c^2 kappa^2) as the curvature rotates: isolate twist by EI -> 0
+    ref0 = E.RodReference(ref.x, ref.tbar, ref.ubar, ref.ebar, ref.lbar, ref.kbar1, ref.kbar2, ref.taubar, 0.0, 1.0, 0.0)
+    expected = np.sum(0.5 * c**2 / ref.lbar)
+    assert E.energy(ref0, np.zeros_like(ref.x), th) == pytest.approx(expected, rel=1e-10)
