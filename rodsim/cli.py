@@ -87,6 +87,8 @@ def cmd_run(args) -> int:
         from .export import check_target
 
         check_target(args.export)
+        if not (args.amplify > 0 and args.amplify < float("inf")):
+            raise ConfigError("--amplify", args.amplify, "allowed: a finite number > 0")
     res = run(swimmer, numerics, transient_samples=60 if args.transient else 0)
     res.theory = theory.summary(swimmer)
     if args.export:
@@ -98,6 +100,14 @@ def cmd_run(args) -> int:
     else:
         print(summary_text(res))
     return 0 if res.status == "steady" else 1
+
+
+# subcommands registered by their own modules: (name, module with cli_register)
+_SUBCOMMANDS = (
+    ("export", "rodsim.export"),
+    ("sweep-torque", "rodsim.continuation"),
+    ("campaign", "validation.cli"),
+)
 
 
 def main(argv=None) -> int:
@@ -112,14 +122,22 @@ def main(argv=None) -> int:
     pr.add_argument("--export", metavar="DIR", help="write VTK shapes to DIR")
     pr.add_argument("--transient", action="store_true", help="with --export: also the transient time series")
     pr.add_argument("--amplify", type=float, default=1.0, help="displacement amplification in exported shapes")
-    for sp_ in (pr,):
+    handlers = {"run": cmd_run}
+    for name, module in _SUBCOMMANDS:
+        try:
+            mod = __import__(module, fromlist=["cli_register"])
+        except ImportError:  # an optional part not installed
+            continue
+        handlers[name] = mod.cli_register(sub)
+    for sp_ in sub.choices.values():
         sp_.error = p.error  # type: ignore[method-assign]
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
+        argv = ["run"] + argv
     args = p.parse_args(argv)
-    if args.cmd is None:
-        args = p.parse_args(["run"] + list(argv if argv is not None else sys.argv[1:]))
     try:
-        if args.cmd == "run":
-            return cmd_run(args)
+        if args.cmd in handlers:
+            return handlers[args.cmd](args)
     except ConfigError as e:
         print(f"rodsim: error: {e}", file=sys.stderr)
         return 2

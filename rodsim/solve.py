@@ -280,14 +280,18 @@ def _make_result(dae: SwimmerDAE, swimmer, numerics, status, message, y, U0, w0)
     X, _, th, U, w, _, _ = dae.unpack(y)
     N = dae.N
     Fn, T, _, Tz = dae._loads(X, np.zeros((N, 3)), np.zeros(N - 1), U, w)
-    # F(s) = int_s^L f (eq. Fintegral): the loads of the nodes beyond s, half of node i's own
+    # F(s) = int_s^L f (eq. Fintegral). Node i's load stands for its Voronoi cell,
+    # which at s_i is half beyond (interior), wholly beyond (s = 0) or wholly
+    # before (s = L) the cut
+    half = np.full(N, 0.5)
+    half[0], half[-1] = 0.0, 1.0
     tail = np.cumsum(Fn[::-1], axis=0)[::-1]
-    Fint = tail - 0.5 * Fn
+    Fint = tail - half[:, None] * Fn
     # M(s) + r x F = int_s^L (r x f + N) (eq. Mintegral)
     e = np.diff(X, axis=0)
     t = e / np.linalg.norm(e, axis=1, keepdims=True)
     mom_n = np.cross(X, Fn)
-    Mtail = np.cumsum(mom_n[::-1], axis=0)[::-1] - 0.5 * mom_n
+    Mtail = np.cumsum(mom_n[::-1], axis=0)[::-1] - half[:, None] * mom_n
     Ne = T[:, None] * t
     Ntail = np.zeros((N, 3))
     Ntail[:-1] = np.cumsum(Ne[::-1], axis=0)[::-1]

@@ -101,3 +101,12 @@ def test_uniform_twist_costs_twist_energy_only():
     ref0 = E.RodReference(ref.x, ref.tbar, ref.ubar, ref.ebar, ref.lbar, ref.kbar1, ref.kbar2, ref.taubar, 0.0, 1.0, 0.0)
     expected = np.sum(0.5 * c**2 / ref.lbar)
     assert E.energy(ref0, np.zeros_like(ref.x), th) == pytest.approx(expected, rel=1e-10)
+
+
+def test_vector_jet_gradient_equals_component_jet_gradient():
+    # the residual uses the vector-jet path, the Jacobian the component-wise one
+    ref = _rod(N=31)
+    dX, th = _perturbed(ref, amp=3e-2, seed=5)
+    g_vec = E.gradient(ref, dX, th)
+    g_jet, _, _, _ = E.hessian_triplets(ref, dX, th)
+    assert np.max(np.abs(g_vec - g_jet)) < 1e-12 * np.max(np.abs(g_jet))

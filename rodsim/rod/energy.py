@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import jet as J
+from . import vjet as VJ
 
 __all__ = ["RodReference", "make_reference", "bend_twist_strains", "energy", "gradient", "hessian_triplets"]
 
@@ -138,6 +139,43 @@ def _bend_twist_energy(ref: RodReference, dX, th, second):
     return (d1 * d1 + d2 * d2) * (ref.EI * w) + (d3 * d3) * (ref.GJ * w)
 
 
+def _vtransport(a, b, v):
+    c = a.cross(b)
+    ab = a.dot(b)
+    k = c.dot(v) / (1.0 + ab)
+    return v.scale(ab) + c.cross(v) + c.scale(k)
+
+
+def _vunit(e):
+    return e.scale(e.dot(e).sqrt().inv())
+
+
+def _vframe(t, tbar, ubar, theta):
+    u = _vtransport(tbar, t, ubar)
+    v = t.cross(u)
+    c, s = theta.cos(), theta.sin()
+    return u, u.scale(c) + v.scale(s), v.scale(c) - u.scale(s)
+
+
+def _bend_twist_energy_v(ref: RodReference, dX, th):
+    """The same stencil energies as :func:`_bend_twist_energy`, first order only, on vector jets."""
+    vals = np.concatenate([dX[:-2], dX[1:-1], dX[2:], th[:-1, None], th[1:, None]], axis=1)
+    da, db, dc, tha, thb = VJ.seed_vectors(vals, (3, 3, 3, 1, 1))
+    x0 = ref.x
+    xa, xb, xc = VJ.V(x0[:-2]) + da, VJ.V(x0[1:-1]) + db, VJ.V(x0[2:]) + dc
+    ta, tb = _vunit(xb - xa), _vunit(xc - xb)
+    ua, m1a, m2a = _vframe(ta, VJ.V(ref.tbar[:-1]), VJ.V(ref.ubar[:-1]), tha)
+    ub, m1b, m2b = _vframe(tb, VJ.V(ref.tbar[1:]), VJ.V(ref.ubar[1:]), thb)
+    kb = ta.cross(tb).scale((1.0 + ta.dot(tb)).inv() * 2.0)
+    k1 = (m2a + m2b).dot(kb) * 0.5
+    k2 = (m1a + m1b).dot(kb) * (-0.5)
+    w = _vtransport(ta, tb, ua)
+    tau = thb - tha + VJ.atan2(w.cross(ub).dot(tb), w.dot(ub))
+    d1, d2, d3 = k1 - ref.kbar1, k2 - ref.kbar2, tau - ref.taubar
+    wt = 0.5 / ref.lbar
+    return (d1 * d1 + d2 * d2) * (ref.EI * wt) + (d3 * d3) * (ref.GJ * wt)
+
+
 def _stretch_energy(ref: RodReference, dX, second):
     vals = np.concatenate([dX[:-1], dX[1:]], axis=1)
     v = J.seed(vals, 6, second)
@@ -175,7 +213,7 @@ def gradient(ref: RodReference, dX: np.ndarray, th: np.ndarray) -> np.ndarray:
     """``dE/d(x, theta)`` as a full vector ``[x_0, ..., x_{N-1}, theta_0, ...]`` of length ``4N - 1``."""
     N = dX.shape[0]
     bt, st = _index_maps(N)
-    eb = _bend_twist_energy(ref, dX, th, False)
+    eb = _bend_twist_energy_v(ref, dX, th)
     es = _stretch_energy(ref, dX, False)
     g = np.bincount(bt.ravel(), weights=eb.g.ravel(), minlength=4 * N - 1)
     g += np.bincount(st.ravel(), weights=es.g.ravel(), minlength=4 * N - 1)

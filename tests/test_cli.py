@@ -1,0 +1,78 @@
+"""The command line: the public JSON, the summary, and one-line errors."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from rodsim.cli import main
+
+FAST = ["--set", "numerics.nodes=21"]
+
+
+def test_run_json_has_public_keys_and_theory(capsys):
+    rc = main(["run", "--json", "--alpha", "40"] + FAST)
+    out = capsys.readouterr().out
+    d = json.loads(out)
+    assert rc == 0 and d["status"] == "steady"
+    for k in ["U0", "omega0", "U", "omega", "omega_head", "delta_U", "delta_omega", "delta_z_L", "delta_x_L",
+              "delta_y_L", "P", "chi", "status", "message", "nodes", "wall_time_s", "steps", "nfev", "njev"]:
+        assert k in d
+    for k in ["delta_U_first_order", "delta_U_closed_form", "delta_z_L_first_order", "delta_z_L_closed_form"]:
+        assert isinstance(d["theory"][k], float)
+    assert d["swimmer"]["alpha_deg"] == 40.0 and d["nodes"] == 21
+
+
+def test_run_summary_text(capsys):
+    assert main(["run", "--preset", "salmonella"] + FAST) == 0
+    out = capsys.readouterr().out
+    assert "motor swimmer" in out and "delta U" in out and "omega_head" in out and "steady" in out
+
+
+def test_config_file(tmp_path, capsys):
+    cfg = tmp_path / "case.toml"
+    cfg.write_text('preset = "abf"\n[swimmer]\nalpha_deg = 30.0\nhandedness = -1\n[numerics]\nnodes = 21\n')
+    assert main(["run", "--config", str(cfg), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["swimmer"]["handedness"] == -1 and d["U0"] < 0
+
+
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["run", "--set", "alpha_deg=95"], "swimmer.alpha_deg"),
+        (["run", "--set", "handedness=0"], "swimmer.handedness"),
+        (["run", "--set", "numerics.nodes=2"], "numerics.nodes"),
+        (["run", "--set", "youngs_modulus=nan"], "swimmer.youngs_modulus"),
+        (["run", "--set", "mode=jet"], "swimmer.mode"),
+        (["run", "--set", "torque=0"], "swimmer.torque"),
+        (["run", "--set", "wobble=1"], "wobble"),
+        (["run", "--preset", "ecoli"], "preset"),
+        (["run", "--config", "/nonexistent/x.toml"], "config"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(argv, field, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and field in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_real_process_exit_code_and_no_traceback(tmp_path):
+    env = dict(os.environ)
+    p = subprocess.run([sys.executable, "-m", "rodsim.cli", "run", "--set", "filament_radius=-1"],
+                       capture_output=True, text=True, cwd=tmp_path, env=env, timeout=120)
+    assert p.returncode == 2
+    assert p.stderr.strip().startswith("rodsim: error: invalid swimmer.filament_radius = -1")
+    assert "Traceback" not in p.stderr and p.stdout == ""
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_export_directory_is_checked_before_running(tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    assert main(["run", "--export", str(f)] + FAST) == 2
+    assert "--export" in capsys.readouterr().err

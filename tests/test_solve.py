@@ -1,0 +1,100 @@
+"""Time stepping to the steady state, and its cross-check by Newton."""
+
+import math
+
+import numpy as np
+import pytest
+
+import rodsim
+from rodsim.params import Numerics
+from rodsim.solve import newton_steady, run
+from rodsim.swimmer import SwimmerDAE
+
+
+@pytest.fixture(scope="module")
+def abf41():
+    return run(rodsim.preset("abf"), Numerics(nodes=41))
+
+
+def test_abf_reaches_steady_state_and_agrees_with_newton(abf41):
+    r = abf41
+    assert r.status == "steady" and r.success
+    assert r.newton["converged"]
+    # the issue's criterion: IDA's settled state and the Newton polish agree to 1e-8 in U
+    assert r.newton["U_rel_diff"] < 1e-8
+    assert r.shape_rate < r.numerics.steady_tol
+    assert r.steps > 0 and r.nfev > r.steps and r.njev > 0 and r.wall_time_s > 0
+
+
+def test_direct_newton_from_rigid_helix_finds_the_same_state(abf41):
+    d = SwimmerDAE(rodsim.preset("abf"), Numerics(nodes=41))
+    y0 = np.zeros(d.n)
+    y0[d.iU], y0[d.iW] = d.rigid_kinematics()
+    nr = newton_steady(d, y0)
+    assert nr.converged
+    U = nr.y[d.iU] * d.scales.speed
+    assert U == pytest.approx(abf41.U, rel=1e-9)
+    X = d.unpack(nr.y).X * d.scales.length
+    assert np.max(np.abs(X - abf41.x)) < 1e-9 * np.max(np.abs(abf41.delta_r))
+
+
+def test_steady_state_balances_forces_and_torques(abf41):
+    r = abf41
+    sw = r.swimmer
+    # whole swimmer: filament drag + head drag = 0 along z; internal force at the clamp
+    # carries the filament's drag (eq. ForceBalance)
+    F0 = r.internal_force[0]
+    assert F0[2] == pytest.approx(6 * math.pi * sw.viscosity * sw.head_radius * r.U, rel=1e-9)
+    # internal force vanishes at the free end (eq. BC)
+    assert np.max(np.abs(r.internal_force[-1])) < 1e-3 * np.max(np.abs(r.internal_force))
+
+
+def test_mirror_symmetry_of_handedness():
+    # the mirror image (y -> -y) of a right-handed swimmer driven by -M is the
+    # left-handed swimmer driven by +M (torque is a pseudo-vector): same U,
+    # opposite omega, mirrored shape, to round-off
+    M = rodsim.preset("abf").torque
+    right = run(rodsim.preset("abf", alpha_deg=40.0, torque=-M), Numerics(nodes=21))
+    left = run(rodsim.preset("abf", alpha_deg=40.0, handedness=-1), Numerics(nodes=21))
+    assert right.status == left.status == "steady"
+    assert left.U == pytest.approx(right.U, rel=1e-9)
+    assert left.omega == pytest.approx(-right.omega, rel=1e-9)
+    mirror = right.x * np.array([1, -1, 1])
+    assert np.max(np.abs(left.x - mirror)) < 1e-9 * np.max(np.abs(left.delta_r))
+    # for the same torque only the rigid speeds are opposite (delta U is not odd in M)
+    right_p = run(rodsim.preset("abf", alpha_deg=40.0), Numerics(nodes=21))
+    assert left.U0 == pytest.approx(-right_p.U0, rel=1e-12)
+
+
+def test_motor_mode_counter_rotates_the_body():
+    r = run(rodsim.preset("salmonella"), Numerics(nodes=21))
+    assert r.status == "steady"
+    sw = r.swimmer
+    assert r.omega_head == pytest.approx(-sw.torque / (8 * math.pi * sw.viscosity * sw.head_radius**3))
+    assert r.omega * r.omega_head < 0
+
+
+def test_rotation_mode_held_keeps_U_zero_and_reports_the_torque():
+    sw = rodsim.preset("abf", mode="rotation", rotation_rate=100.0, translation="held")
+    r = run(sw, Numerics(nodes=21))
+    assert r.status == "steady"
+    assert abs(r.U) < 1e-12 * r.swimmer.U_hat
+    assert r.omega == pytest.approx(100.0, rel=1e-12)
+    assert r.torque_applied > 0
+
+
+def test_budget_exhaustion_is_not_steady_and_finite():
+    r = run(rodsim.preset("abf"), Numerics(nodes=21, t_max=1e-6))
+    assert r.status == "not_steady"
+    assert "t_max" in r.message
+    d = r.to_dict()
+    assert all(v is None or math.isfinite(v) for v in d.values() if isinstance(v, float))
+
+
+def test_json_has_the_public_keys(abf41):
+    d = abf41.to_dict()
+    for k in ["U0", "omega0", "U", "omega", "omega_head", "delta_U", "delta_omega", "delta_z_L", "delta_x_L",
+              "delta_y_L", "P", "chi", "status", "message", "nodes", "wall_time_s", "steps", "nfev", "njev"]:
+        assert k in d, k
+    assert d["nodes"] == 41
+    assert d["delta_U"] == pytest.approx(d["U"] - d["U0"])
