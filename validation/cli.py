@@ -1,0 +1,120 @@
+"""``rodsim campaign NAME|FILE [--out DIR] [--workers N] [--scheduler ADDRESS] [--export-shapes]``.
+
+Wiring into ``rodsim/cli.py``::
+
+    from validation.cli import cli_register
+    handler = cli_register(sub)          # sub: the argparse subparsers object
+    ...
+    if args.cmd == "campaign":
+        return handler(args)
+
+Also runnable alone: ``python -m validation.cli campaign fig6``.
+Exit status: 0 all cases steady (or theory), 1 some case failed or is missing,
+2 bad input (one line on stderr), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["cli_register", "cmd_campaign", "main"]
+
+
+def _add_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", nargs="?", default="default", metavar="NAME|FILE",
+                   help="built-in campaign (default, fig6, fig8, stiffness, slenderness, handedness-actuation) "
+                        "or a campaign TOML file (default: default)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default out/<name>)")
+    p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: all cores; 0: in-process)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask distributed cluster (needs dask, distributed)")
+    p.add_argument("--export-shapes", action="store_true", help="also write each case's shape (CSV and VTU) to DIR/shapes/")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--report-only", action="store_true", help="rebuild table, plots and report from the store; compute nothing")
+
+
+def cli_register(subparsers):
+    """Add the ``campaign`` subcommand to ``subparsers``; return its handler ``handler(args) -> int``."""
+    p = subparsers.add_parser("campaign", help="run a validation campaign (parallel, resumable) and write its report")
+    _add_args(p)
+    return cmd_campaign
+
+
+def _err(msg: str) -> int:
+    sys.stderr.write(f"rodsim campaign: error: {msg}\n")
+    return 2
+
+
+def cmd_campaign(args) -> int:
+    """Run (or resume) one campaign, then rebuild ``cases.csv``, the plots and ``report.md``."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    from rodsim.params import ConfigError
+
+    from .campaign import load_campaign
+    from .report import write_outputs
+    from .runner import SchedulerUnavailable, default_workers, run_campaign
+
+    name = getattr(args, "name", None) or "default"
+    workers = getattr(args, "workers", None)
+    scheduler = getattr(args, "scheduler", None)
+    if workers is not None and workers < 0:
+        return _err(f"invalid --workers = {workers}: must be >= 0")
+    if workers is not None and scheduler:
+        return _err("give either --workers or --scheduler, not both")
+    try:
+        camp = load_campaign(name)
+    except ConfigError as e:
+        return _err(str(e))
+    out = Path(getattr(args, "out", None) or Path("out") / camp.name)
+    quiet = bool(getattr(args, "quiet", False))
+    t0 = time.perf_counter()
+    if getattr(args, "report_only", False):
+        from .store import Store, case_key, code_version
+
+        store, code, recs = Store(out), code_version(), {}
+        for c in camp.cases:
+            c.key = case_key(c.inputs, code)
+            rec, _ = store.load(c.key)
+            if rec is not None:
+                recs[c.key] = rec
+        write_outputs(camp, recs, out, export=bool(getattr(args, "export_shapes", False)))
+        print(out / "report.md")
+        return 0
+    try:
+        summ = run_campaign(camp, out, workers=workers, scheduler=scheduler, progress=not quiet)
+    except SchedulerUnavailable as e:
+        return _err(str(e))
+    except OSError as e:
+        return _err(f"cannot use --out {out}: {e}")
+    info = {"computed": summ.computed, "stored": summ.stored,
+            "workers": ("dask " + scheduler) if scheduler else (workers if workers is not None else default_workers()),
+            "wall_time_s": time.perf_counter() - t0}
+    write_outputs(camp, summ.records, out, run_info=info, export=bool(getattr(args, "export_shapes", False)))
+    missing = summ.total - len(summ.records)
+    if not quiet:
+        sys.stderr.write(f"[{camp.name}] {len(summ.records)}/{summ.total} cases stored "
+                         f"({summ.computed} computed now, {summ.failed} failed, {missing} missing"
+                         f"{', %d corrupt recomputed' % summ.recomputed_corrupt if summ.recomputed_corrupt else ''}) "
+                         f"in {info['wall_time_s']:.1f} s; report: {out / 'report.md'}\n")
+    print(out / "report.md")
+    if summ.interrupted:
+        return 130
+    return 0 if (summ.failed == 0 and missing == 0) else 1
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m validation.cli")
+    sub = p.add_subparsers(dest="cmd")
+    handler = cli_register(sub)
+    args = p.parse_args(argv)
+    if args.cmd is None:
+        args = p.parse_args(["campaign"] + list(argv if argv is not None else sys.argv[1:]))
+    return handler(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
