@@ -98,3 +98,46 @@ def test_json_has_the_public_keys(abf41):
         assert k in d, k
     assert d["nodes"] == 41
     assert d["delta_U"] == pytest.approx(d["U"] - d["U0"])
+
+
+def _constitutive_moment(res):
+    """``EI (Omega - Omega_bar) + GJ (tau - tau_bar) t`` at interior nodes, from the shape alone."""
+    from rodsim.rod import jet as J
+    from rodsim.rod.energy import _cols, _frame, _unit, bend_twist_strains
+
+    sw = res.swimmer
+    d = SwimmerDAE(sw, res.numerics)
+    ref, L = d.ref, sw.L
+    X, th = res.x / L, res.theta
+    xa, xb, xc = _cols(X[:-2]), _cols(X[1:-1]), _cols(X[2:])
+    frames = (_cols(ref.tbar[:-1]), _cols(ref.ubar[:-1]), _cols(ref.tbar[1:]), _cols(ref.ubar[1:]))
+    k1, k2, tau = bend_twist_strains(xa, xb, xc, th[:-1], th[1:], *frames)
+    ta, _ = _unit(J.vsub(xb, xa))
+    tb, _ = _unit(J.vsub(xc, xb))
+    _, m1a, m2a = _frame(ta, frames[0], frames[1], th[:-1])
+    _, m1b, m2b = _frame(tb, frames[2], frames[3], th[1:])
+    m1 = np.stack([(m1a[m] + m1b[m]) / 2 for m in range(3)], 1)
+    m2 = np.stack([(m2a[m] + m2b[m]) / 2 for m in range(3)], 1)
+    t = np.stack([ta[m] + tb[m] for m in range(3)], 1)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    lb = ref.lbar * L
+    # kb = K1 m1 + K2 m2 with (K1, K2) = (-kappa2, kappa1) in Bergou's convention
+    bend = (sw.EI / lb)[:, None] * (-(k2 - ref.kbar2)[:, None] * m1 + (k1 - ref.kbar1)[:, None] * m2)
+    return bend + (sw.GJ / lb * (tau - ref.taubar))[:, None] * t
+
+
+def test_steady_shape_satisfies_the_kirchhoff_moment_balance():
+    # an independent check of the whole steady state: the moment the shape's
+    # curvature and twist carry (constitutive law) equals the moment of the drag
+    # on the *deformed* shape integrated from the free end (eq. Mintegral).
+    # Measured relative differences 0.130, 0.041, 0.011 at 41, 81, 161 nodes:
+    # order 1.7 then 1.9, approaching 2
+    errs = []
+    for N in (41, 81):
+        r = run(rodsim.preset("abf"), Numerics(nodes=N))
+        Mel = _constitutive_moment(r)
+        Mld = r.internal_moment[1:-1]
+        errs.append(np.max(np.abs(Mel - Mld)) / np.max(np.abs(Mld)))
+    order = np.log2(errs[0] / errs[1])
+    assert order > 1.5, (errs, order)
+    assert errs[1] < 0.06
