@@ -73,12 +73,21 @@ def cmd_campaign(args) -> int:
     quiet = bool(getattr(args, "quiet", False))
     t0 = time.perf_counter()
     if getattr(args, "report_only", False):
-        from .store import Store, case_key, code_version
+        # rebuild from the store: the record of the current code version when there is one,
+        # else the newest record with the same inputs (the report names the code versions used)
+        from .store import Store, case_key, code_version, inputs_key
 
-        store, code, recs = Store(out), code_version(), {}
+        store, code = Store(out), code_version()
+        allrecs = store.scan()
+        newest: dict = {}
+        for rec in allrecs.values():
+            k = inputs_key(rec["inputs"])
+            if k not in newest or rec.get("finished_at", 0) > newest[k].get("finished_at", 0):
+                newest[k] = rec
+        recs = {}
         for c in camp.cases:
             c.key = case_key(c.inputs, code)
-            rec, _ = store.load(c.key)
+            rec = allrecs.get(c.key) or newest.get(inputs_key(c.inputs))
             if rec is not None:
                 recs[c.key] = rec
         write_outputs(camp, recs, out, export=bool(getattr(args, "export_shapes", False)))

@@ -102,7 +102,7 @@ def _angle_section(rows, out: Path, lines: list):
         a_th = _arr(th, "alpha_deg")
         a_s = _arr(sim, "alpha_deg")
         Pset = sorted({_g(r["P"]) for r in simall}) or sorted({_g(r["P"]) for r in th})
-        fig, ax = plt.subplots(1, 3, figsize=(15, 4.2))
+        fig, ax = plt.subplots(1, 3, figsize=(15, 4.2), layout="constrained")
         ax[0].plot(a_th, _arr(th, "th_U0") * 1e6, "-", color="k", label="rigid U0 (theory)")
         ax[0].plot(a_s, _arr(sim, "U0") * 1e6, "o", mfc="none", color="C0", label="U0 (simulation, discrete helix)")
         ax[0].set_ylabel("U0 [um/s]")
@@ -126,7 +126,7 @@ def _angle_section(rows, out: Path, lines: list):
         _savefig(fig, out / name)
         lines.append(f"### {pre}\n\n![{pre} speed vs angle]({name})\n")
         # errors vs angle
-        fig, ax = plt.subplots(figsize=(7, 4.2))
+        fig, ax = plt.subplots(figsize=(7, 4.2), layout="constrained")
         ax.semilogy(a_th, _arr(th, "err_delta_U_closed_vs_first_order"), "-", color="C2",
                     label="closed form vs exact first order (theory)")
         ax.semilogy(a_s, _arr(sim, "err_delta_U"), "s", mfc="none", color="C3", label="simulation vs exact first order")
@@ -189,7 +189,7 @@ def _stiffness_section(rows, out: Path, lines: list, headline: list):
     for pre, rs in _by_preset(sim_all).items():
         st = _steady(rs)
         alphas = sorted({float(r["alpha_deg"]) for r in rs})
-        fig, axs = plt.subplots(1, 4, figsize=(19, 4.4))
+        fig, axs = plt.subplots(1, 4, figsize=(19, 4.4), layout="constrained")
         for qi, (q, col) in enumerate(an._ERR_COL.items()):
             ax = axs[qi]
             for ci, al in enumerate(alphas):
@@ -222,7 +222,7 @@ def _stiffness_section(rows, out: Path, lines: list, headline: list):
         _savefig(fig, out / name)
         lines.append(f"### {pre}\n\n![{pre} errors vs P]({name})\n")
         # values themselves: delta U and delta z(L) normalised by P, theory lines
-        fig, axs = plt.subplots(1, 2, figsize=(11, 4.2))
+        fig, axs = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
         for ci, al in enumerate(alphas):
             sub = sorted([r for r in rs if float(r["alpha_deg"]) == al], key=lambda r: r["P"])
             ss = [r for r in sub if r["status"] == "steady"]
@@ -251,7 +251,7 @@ def _stiffness_section(rows, out: Path, lines: list, headline: list):
     st = _steady(sim_all)
     if st:
         pres = sorted({r["preset"] or r["group"] for r in st})
-        fig, axs = plt.subplots(1, len(pres) + 1, figsize=(6 * (len(pres) + 1), 4.6))
+        fig, axs = plt.subplots(1, len(pres) + 1, figsize=(6 * (len(pres) + 1), 4.6), layout="constrained")
         axs = np.atleast_1d(axs)
         allerr = _arr(st, "err_delta_U")
         good = allerr[np.isfinite(allerr) & (allerr > 0)]
@@ -358,7 +358,7 @@ def _convergence_section(rows, out: Path, lines: list):
     if not st:
         return
     lines.append("## Resolution: error against the node count at fixed P\n")
-    fig, ax = plt.subplots(figsize=(7, 4.4))
+    fig, ax = plt.subplots(figsize=(7, 4.4), layout="constrained")
     keys = sorted({(r["group"], float(r["P"]), float(r["rtol"])) for r in st})
     for ci, (g, P, rt) in enumerate(keys):
         sub = sorted([r for r in st if (r["group"], float(r["P"]), float(r["rtol"])) == (g, P, rt)],
@@ -391,7 +391,7 @@ def _slenderness_section(rows, out: Path, lines: list):
     lines.append("## Slenderness: closed forms vs exact first order as R0/L varies\n")
     th = sorted([r for r in rows if r["theory_only"]], key=lambda r: r["R0_over_L"])
     sim = sorted(_steady(rows), key=lambda r: r["R0_over_L"])
-    fig, ax = plt.subplots(1, 2, figsize=(12, 4.4))
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.4), layout="constrained")
     x = _arr(th, "R0_over_L")
     ax[0].loglog(x, _arr(th, "err_delta_U_closed_vs_first_order"), "-", color="C2", label="delta U: closed (printed) vs first order")
     ax[0].loglog(x, _arr(th, "err_delta_z_L_closed_vs_first_order"), "-", color="C0",
@@ -522,7 +522,7 @@ def _handedness_section(rows, records, campaign, out: Path, lines: list):
     # plot: delta z(L) vs P per mode, theory lines, sim markers
     st = _steady(sims)
     if st:
-        fig, ax = plt.subplots(figsize=(7.5, 4.4))
+        fig, ax = plt.subplots(figsize=(7.5, 4.4), layout="constrained")
         modes = sorted({(r["mode"], r["translation"] if r["mode"] == "rotation" else "") for r in st})
         for ci, (m, tr) in enumerate(modes):
             sub = sorted([r for r in st if r["mode"] == m and (r["translation"] if m == "rotation" else "") == tr

@@ -79,7 +79,7 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
             n = 1
         ex = client.get_executor(pure=False)
 
-        def close():
+        def close(interrupted: bool = False):
             client.close()
 
         return ex, n, close
@@ -89,7 +89,17 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
     ctx = mp.get_context("forkserver" if "forkserver" in methods else "spawn")
     ex = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=init_worker)
 
-    def close():
+    def close(interrupted: bool = False):
+        if interrupted:
+            # Ctrl-C: do not wait for the cases in flight (they are not stored, a re-run does them)
+            procs = list(getattr(ex, "_processes", {}).values())
+            ex.shutdown(wait=False, cancel_futures=True)
+            for p in procs:
+                try:
+                    p.terminate()
+                except Exception:  # pragma: no cover
+                    pass
+            return
         ex.shutdown(wait=True, cancel_futures=True)
 
     return ex, n, close
@@ -109,8 +119,10 @@ def _fmt_time(s: float) -> str:
 class Progress:
     """One progress line on stderr (redrawn with \\r on a terminal, one line per update otherwise)."""
 
-    def __init__(self, name: str, total: int, stored: int, stream=None, enabled: bool = True):
+    def __init__(self, name: str, total: int, stored: int, stream=None, enabled: bool = True, sims_todo: int = 0):
         self.name, self.total, self.stored = name, total, stored
+        self.sims_todo = sims_todo  # simulations still to run (theory-only cases take ~ms)
+        self.sims_done = 0
         self.stream = stream if stream is not None else sys.stderr
         self.enabled = enabled
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
@@ -119,16 +131,21 @@ class Progress:
         self.failed = 0
         self.computed = 0
 
-    def update(self, failed_delta: int = 0, computed: bool = True, final: bool = False):
+    def update(self, failed_delta: int = 0, computed: bool = True, final: bool = False, sim: bool = True):
         if computed:
             self.computed += 1
             self.done += 1
+            self.sims_done += int(sim)
         self.failed += failed_delta
         if not self.enabled:
             return
         el = time.monotonic() - self.t0
         left = self.total - self.done
-        eta = el / self.computed * left if self.computed else float("nan")
+        if self.sims_todo:
+            sl = self.sims_todo - self.sims_done
+            eta = el / self.sims_done * sl if self.sims_done else float("nan")
+        else:
+            eta = el / self.computed * left if self.computed else float("nan")
         line = (f"[{self.name}] {self.done}/{self.total} cases done ({self.stored} stored), "
                 f"{self.failed} failed, ~{_fmt_time(eta) if left else '0s'} left, {_fmt_time(el)} elapsed")
         if self.tty:
@@ -166,7 +183,8 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
                 summ.corrupt[c.key] = why
             todo.append(c)
     summ.total = len(seen)
-    prog = Progress(campaign.name, summ.total, summ.stored, stream=stream, enabled=progress)
+    prog = Progress(campaign.name, summ.total, summ.stored, stream=stream, enabled=progress,
+                    sims_todo=sum(1 for c in todo if not c.inputs["theory_only"]))
     prog.failed = summ.failed
     if progress and summ.corrupt:
         (stream or sys.stderr).write(f"[{campaign.name}] {len(summ.corrupt)} corrupt record(s) will be recomputed\n")
@@ -186,7 +204,7 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
             summ.recomputed_corrupt += 1
         bad = rec["status"] in FAILED
         summ.failed += bad
-        prog.update(failed_delta=int(bad))
+        prog.update(failed_delta=int(bad), sim=not c.inputs["theory_only"])
 
     # the slow cases first (many nodes, small P), theory-only cases last
     todo.sort(key=lambda c: (bool(c.inputs["theory_only"]), -int(c.inputs["numerics"]["nodes"]),
@@ -222,7 +240,7 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
             f.cancel()
     finally:
         try:
-            close()
+            close(summ.interrupted)
         except Exception:  # pragma: no cover
             pass
     summ.wall_time_s = time.perf_counter() - t0

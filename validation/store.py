@@ -95,6 +95,12 @@ def case_key(inputs: dict, code: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:24]
 
 
+def inputs_key(inputs: dict) -> str:
+    """Hash of a case's inputs alone (to find a case's record made by another code version)."""
+    blob = json.dumps(clean(inputs), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:24]
+
+
 def atomic_write_text(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` atomically: temp file in the same folder, fsync, os.replace, fsync dir."""
     path = Path(path)
@@ -183,6 +189,17 @@ class Store:
             return None, f"bad JSON ({e.msg} at char {e.pos})"
         why = self.check(key, rec)
         return (None, why) if why else (rec, None)
+
+    def scan(self) -> dict:
+        """Every valid record in the folder, by key (whatever code version made it)."""
+        out = {}
+        if not self.cases_dir.is_dir():
+            return out
+        for p in self.cases_dir.glob("*.json"):
+            rec, _ = self.load(p.stem)
+            if rec is not None:
+                out[p.stem] = rec
+        return out
 
     def clean_temp(self, older_than_s: float = 3600.0) -> int:
         """Remove temp files left by killed writers (older than ``older_than_s``)."""
