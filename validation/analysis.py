@@ -47,7 +47,8 @@ COLUMNS = (["campaign", "group", "role", "preset", "key", "theory_only"] + _SW_C
            + ["L", "R0", "R0_over_L", "EI", "GJ", "P", "P_target", "chi", "U_hat"] + _NU_COLS
            + ["status", "message"] + _RES_COLS
            + ["shape_sim_max", "shape_fo_max", "shape_diff_max"] + ["th_" + c for c in _TH_COLS]
-           + ["err_U0", "err_delta_U", "err_delta_U_closed", "err_delta_U_closed_vs_first_order", "err_delta_omega",
+           + ["err_U0", "err_delta_U", "err_delta_U_closed", "err_delta_U_closed_vs_first_order",
+              "err_delta_U_corrected_vs_first_order", "err_end_transverse_closed_vs_first_order", "err_delta_omega",
               "err_delta_z_L", "err_delta_z_L_closed", "err_delta_z_L_closed_vs_first_order", "err_end_transverse",
               "err_shape"]
            + _STAT_COLS + ["newton_U_rel_diff", "code_version", "source_hash"])
@@ -114,6 +115,11 @@ def build_rows(campaign, records: dict) -> list[dict]:
         r["err_delta_U"] = e("delta_U", "th_delta_U_first_order")
         r["err_delta_U_closed"] = e("delta_U", "th_delta_U_closed_form")
         r["err_delta_U_closed_vs_first_order"] = e("th_delta_U_closed_form", "th_delta_U_first_order", False)
+        r["err_delta_U_corrected_vs_first_order"] = e("th_delta_U_corrected", "th_delta_U_first_order", False)
+        den = math.hypot(r["th_delta_x_L_first_order"], r["th_delta_y_L_first_order"])
+        r["err_end_transverse_closed_vs_first_order"] = (
+            math.hypot(r["th_delta_x_L_closed_form"] - r["th_delta_x_L_first_order"],
+                       r["th_delta_y_L_closed_form"] - r["th_delta_y_L_first_order"]) / den if den > 0 else math.nan)
         r["err_delta_omega"] = e("delta_omega", "th_delta_omega_first_order")
         r["err_delta_z_L"] = e("delta_z_L", "th_delta_z_L_first_order")
         r["err_delta_z_L_closed"] = e("delta_z_L", "th_delta_z_L_closed_form")

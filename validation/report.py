@@ -391,28 +391,41 @@ def _slenderness_section(rows, out: Path, lines: list):
     lines.append("## Slenderness: closed forms vs exact first order as R0/L varies\n")
     th = sorted([r for r in rows if r["theory_only"]], key=lambda r: r["R0_over_L"])
     sim = sorted(_steady(rows), key=lambda r: r["R0_over_L"])
-    fig, ax = plt.subplots(1, 2, figsize=(12, 4.4), layout="constrained")
-    x = _arr(th, "R0_over_L")
-    ax[0].loglog(x, _arr(th, "err_delta_U_closed_vs_first_order"), "-", color="C2", label="delta U: closed (printed) vs first order")
-    ax[0].loglog(x, _arr(th, "err_delta_z_L_closed_vs_first_order"), "-", color="C0",
-                 label="delta z(L): closed (printed) vs first order")
+    integer = [r for r in th if float(r["turns"]).is_integer()]
+    frac = [r for r in th if not float(r["turns"]).is_integer()]
+    fig, ax = plt.subplots(1, 2, figsize=(13, 4.6), layout="constrained")
+    cols = (("err_delta_U_closed_vs_first_order", "delta U, printed closed form", "C2"),
+            ("err_delta_U_corrected_vs_first_order", "delta U, corrected closed form", "C1"),
+            ("err_delta_z_L_closed_vs_first_order", "delta z(L), printed closed form", "C0"),
+            ("err_end_transverse_closed_vs_first_order", "end transverse, printed closed form", "C5"))
+    for col, lab, colr in cols:
+        ax[0].loglog(_arr(integer, "R0_over_L"), np.clip(_arr(integer, col), 1e-16, None), "-", color=colr,
+                     label=f"{lab} (integer n)")
+        if frac:
+            ax[0].loglog(_arr(frac, "R0_over_L"), np.clip(_arr(frac, col), 1e-16, None), ".", color=colr, ms=4,
+                         label=f"{lab} (fractional n)")
     xs = _arr(sim, "R0_over_L")
-    ax[0].loglog(xs, _arr(sim, "err_delta_U"), "s", mfc="none", color="C3", label="delta U: simulation vs first order")
-    ax[0].loglog(xs, _arr(sim, "err_delta_z_L"), "o", mfc="none", color="C4", label="delta z(L): simulation vs first order")
-    ax[0].loglog(xs, _arr(sim, "err_delta_U_closed"), "^", mfc="none", color="C5", label="delta U: simulation vs closed")
+    ax[0].loglog(xs, _arr(sim, "err_delta_U"), "s", mfc="none", color="C3", ms=7, label="delta U: simulation vs first order")
+    ax[0].loglog(xs, _arr(sim, "err_delta_z_L"), "o", mfc="none", color="C4", ms=7,
+                 label="delta z(L): simulation vs first order")
+    x = _arr(th, "R0_over_L")
     if len(x):
         ref = np.array([np.nanmin(x), np.nanmax(x)])
-        y0 = np.nanmedian(_arr(th, "err_delta_z_L_closed_vs_first_order"))
-        ax[0].loglog(ref, y0 * ref / np.sqrt(ref[0] * ref[1]), "k:", lw=0.8, label="slope 1 (R0/L)")
+        ax[0].loglog(ref, 0.1 * ref / ref[1], "k:", lw=0.8, label="slope 1 (R0/L)")
     ax[0].set_xlabel("R0 / L")
-    ax[0].set_ylabel("relative difference")
+    ax[0].set_ylabel("relative difference to the exact first order")
     ax[0].grid(alpha=0.3, which="both")
-    ax[0].legend(fontsize=7)
-    n = _arr(th, "turns")
-    ax[1].plot(n, _arr(th, "th_delta_U_first_order") / _arr(th, "P"), "-", color="C1", label="delta U/P first order")
-    ax[1].plot(n, _arr(th, "th_delta_U_closed_form") / _arr(th, "P"), "--", color="C2", label="delta U/P closed form")
-    ax[1].plot(_arr(sim, "turns"), _arr(sim, "delta_U") / _arr(sim, "P"), "s", mfc="none", color="C3",
-               label="delta U/P simulation")
+    ax[0].legend(fontsize=6)
+    for sub, mk in ((integer, "-"), (frac, ".")):
+        if not sub:
+            continue
+        n = _arr(sub, "turns")
+        ax[1].plot(n, _arr(sub, "th_delta_U_first_order") / _arr(sub, "P"), mk, color="C1",
+                   label="first order" + (" (fractional n)" if mk == "." else ""))
+        ax[1].plot(n, _arr(sub, "th_delta_U_closed_form") / _arr(sub, "P"), "--" if mk == "-" else "x", color="C2",
+                   ms=3, label="printed closed form" + (" (fractional n)" if mk == "." else ""))
+    ax[1].plot(_arr(sim, "turns"), _arr(sim, "delta_U") / _arr(sim, "P"), "s", mfc="none", color="C3", ms=7,
+               label="simulation")
     ax[1].set_xlabel("turns n")
     ax[1].set_ylabel("delta U / P [m/s]")
     ax[1].set_xscale("log", base=2)
@@ -420,25 +433,34 @@ def _slenderness_section(rows, out: Path, lines: list):
     ax[1].legend(fontsize=7)
     _savefig(fig, out / "slenderness.png")
     lines.append("![slenderness](slenderness.png)\n")
-    if len(th) >= 3:
-        for col, lab in (("err_delta_U_closed_vs_first_order", "delta U"),
-                         ("err_delta_z_L_closed_vs_first_order", "delta z(L)")):
-            e = _arr(th, col)
-            m = np.isfinite(e) & (e > 0)
-            if m.sum() >= 3:
-                k = np.polyfit(np.log(x[m]), np.log(e[m]), 1)[0]
-                lines.append(f"- {lab}: closed form vs exact first order goes from {_g(e[m][-1])} at R0/L = "
-                             f"{_g(x[m][-1])} (n = {_g(n[m][-1])}) to {_g(e[m][0])} at R0/L = {_g(x[m][0])} "
-                             f"(n = {_g(n[m][0])}); fitted log-log slope {k:.2f}.")
-        lines.append("")
+    for sub, what in ((integer, "integer n"), (frac, "fractional n")):
+        if len(sub) < 2:
+            continue
+        xx = _arr(sub, "R0_over_L")
+        for col, lab, _ in cols:
+            e = _arr(sub, col)
+            m = np.isfinite(e)
+            if not m.any():
+                continue
+            if np.nanmax(e) < 1e-10:
+                lines.append(f"- {lab} ({what}): equal to the exact first order to round-off "
+                             f"(largest relative difference {_g(np.nanmax(e))} over R0/L = {_g(xx.min())}..{_g(xx.max())}).")
+                continue
+            mm = m & (e > 0)
+            k = np.polyfit(np.log(xx[mm]), np.log(e[mm]), 1)[0] if mm.sum() >= 3 else math.nan
+            i_lo, i_hi = int(np.nanargmin(np.where(m, xx, np.nan))), int(np.nanargmax(np.where(m, xx, np.nan)))
+            lines.append(f"- {lab} ({what}): relative difference {_g(e[i_hi])} at R0/L = {_g(xx[i_hi])} "
+                         f"(n = {_g(sub[i_hi]['turns'])}), {_g(e[i_lo])} at R0/L = {_g(xx[i_lo])} (n = {_g(sub[i_lo]['turns'])}); "
+                         f"range {_g(np.nanmin(e))}..{_g(np.nanmax(e))}; fitted log-log slope against R0/L {_g(k, '.2f')}.")
+    lines.append("")
     if sim:
-        lines.append("| n | R0/L | P | chi | nodes | delta U sim | first order | closed form | err dU | err dz(L) | err dz(L) closed vs fo |")
-        lines.append("|---|---|---|---|---|---|---|---|---|---|---|")
+        lines.append("| n | R0/L | P | chi | nodes | status | delta U sim | first order | printed closed form | err dU | err dz(L) | err dr(s) |")
+        lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
         for r in sorted([r for r in rows if not r["theory_only"]], key=lambda r: r["turns"]):
-            lines.append(f"| {_g(r['turns'])} | {_g(r['R0_over_L'])} | {_g(r['P'])} | {_g(r['chi'])} | {r['nodes']} | "
+            lines.append(f"| {_g(r['turns'])} | {_g(r['R0_over_L'])} | {_g(r['P'])} | {_g(r['chi'])} | {r['nodes']} | {r['status']} | "
                          f"{_g(r['delta_U'], '.4g')} | {_g(r['th_delta_U_first_order'], '.4g')} | "
                          f"{_g(r['th_delta_U_closed_form'], '.4g')} | {_g(r['err_delta_U'])} | {_g(r['err_delta_z_L'])} | "
-                         f"{_g(r['err_delta_z_L_closed_vs_first_order'])} |")
+                         f"{_g(r['err_shape'])} |")
         lines.append("")
 
 
