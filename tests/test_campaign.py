@@ -194,6 +194,9 @@ def test_reference_outputs(reference):
     assert "Regime of validity" in rep and "alpha*" in rep
     for png in ("angle_abf.png", "stiffness_errors_abf.png", "regime_map.png"):
         assert (out / png).stat().st_size > 1000 and f"]({png})" in rep
+    # shapes exported from the store (CSV + VTU), nothing recomputed
+    assert cmd_campaign(_args(f, out, report_only=True, export_shapes=True)) == 0
+    assert len(list((out / "shapes").glob("*.csv"))) == 4 and len(list((out / "shapes").glob("*.vtu"))) == 4
     # a re-run computes nothing
     camp = load_campaign(str(f))
     s = run_campaign(camp, out, workers=0, progress=False)
