@@ -33,7 +33,7 @@ import numpy as np
 from . import jet as J
 from . import vjet as VJ
 
-__all__ = ["RodReference", "make_reference", "bend_twist_strains", "energy", "gradient", "hessian_triplets"]
+__all__ = ["RodReference", "make_reference", "bend_twist_strains", "edge_strains", "energy", "gradient", "hessian_triplets"]
 
 
 @dataclass(frozen=True)
@@ -92,8 +92,13 @@ def bend_twist_strains(xa, xb, xc, tha, thb, tbar_a, ubar_a, tbar_b, ubar_b):
     Arguments are tuples of 3 components (arrays or Jets) for points and the
     reference data, arrays or Jets for the angles.
     """
-    ta, _ = _unit(J.vsub(xb, xa))
-    tb, _ = _unit(J.vsub(xc, xb))
+    return edge_strains(J.vsub(xb, xa), J.vsub(xc, xb), tha, thb, tbar_a, ubar_a, tbar_b, ubar_b)
+
+
+def edge_strains(ea, eb, tha, thb, tbar_a, ubar_a, tbar_b, ubar_b):
+    """:func:`bend_twist_strains` from the two edge vectors ``ea``, ``eb`` of each stencil."""
+    ta, _ = _unit(ea)
+    tb, _ = _unit(eb)
     ua, m1a, m2a = _frame(ta, tbar_a, ubar_a, tha)
     ub, m1b, m2b = _frame(tb, tbar_b, ubar_b, thb)
     den = 1.0 + J.dot(ta, tb)
@@ -126,12 +131,13 @@ def _bend_twist_energy(ref: RodReference, dX, th, second):
     """Stencil energies with their local derivatives (11 local variables)."""
     vals = np.concatenate([dX[:-2], dX[1:-1], dX[2:], th[:-1, None], th[1:, None]], axis=1)
     v = J.seed(vals, 11, second)
-    x0 = ref.x
-    xa = tuple(v[m] + x0[:-2, m] for m in range(3))
-    xb = tuple(v[3 + m] + x0[1:-1, m] for m in range(3))
-    xc = tuple(v[6 + m] + x0[2:, m] for m in range(3))
-    k1, k2, tau = bend_twist_strains(
-        xa, xb, xc, v[9], v[10],
+    # edges as reference edge + change of displacement: no cancellation of
+    # O(|x|) coordinates, which would swamp the O(P) deformation of a stiff rod
+    e0 = np.diff(ref.x, axis=0)
+    ea = tuple(v[3 + m] - v[m] + e0[:-1, m] for m in range(3))
+    eb = tuple(v[6 + m] - v[3 + m] + e0[1:, m] for m in range(3))
+    k1, k2, tau = edge_strains(
+        ea, eb, v[9], v[10],
         _cols(ref.tbar[:-1]), _cols(ref.ubar[:-1]), _cols(ref.tbar[1:]), _cols(ref.ubar[1:]),
     )
     d1, d2, d3 = k1 - ref.kbar1, k2 - ref.kbar2, tau - ref.taubar
@@ -161,9 +167,8 @@ def _bend_twist_energy_v(ref: RodReference, dX, th):
     """The same stencil energies as :func:`_bend_twist_energy`, first order only, on vector jets."""
     vals = np.concatenate([dX[:-2], dX[1:-1], dX[2:], th[:-1, None], th[1:, None]], axis=1)
     da, db, dc, tha, thb = VJ.seed_vectors(vals, (3, 3, 3, 1, 1))
-    x0 = ref.x
-    xa, xb, xc = VJ.V(x0[:-2]) + da, VJ.V(x0[1:-1]) + db, VJ.V(x0[2:]) + dc
-    ta, tb = _vunit(xb - xa), _vunit(xc - xb)
+    e0 = np.diff(ref.x, axis=0)
+    ta, tb = _vunit(VJ.V(e0[:-1]) + (db - da)), _vunit(VJ.V(e0[1:]) + (dc - db))
     ua, m1a, m2a = _vframe(ta, VJ.V(ref.tbar[:-1]), VJ.V(ref.ubar[:-1]), tha)
     ub, m1b, m2b = _vframe(tb, VJ.V(ref.tbar[1:]), VJ.V(ref.ubar[1:]), thb)
     kb = ta.cross(tb).scale((1.0 + ta.dot(tb)).inv() * 2.0)
