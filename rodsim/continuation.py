@@ -157,7 +157,7 @@ class SweepPoint:
     def stable(self) -> bool | None:
         if self.growth_rate is None or not self.steady:
             return None
-        return self.growth_rate < 0.0
+        return bool(self.growth_rate < 0.0)
 
     @property
     def drive(self) -> float:
@@ -682,7 +682,7 @@ def sweep_torque(
     numerics = numerics or Numerics()
     t_start = time.perf_counter()
     deadline = t_start + numerics.wall_time_max
-    fs = list(sweep_values(swimmer, factors=factors, P_values=P_values, P_max=P_max, P_min=P_min, points=points))
+    fs = [float(v) for v in sweep_values(swimmer, factors=factors, P_values=P_values, P_max=P_max, P_min=P_min, points=points)]
     pts: list[SweepPoint] = []
     hist: list[_Phys] = []
     status, message = "complete", ""
@@ -714,7 +714,8 @@ def sweep_torque(
                 nr, method = r, name
                 break
             msgs.append(f"{name}: {r.message}")
-        prev_unstable = bool(pts) and pts[-1].status == "unstable"
+        steady_before = [q for q in pts if q.steady]
+        prev_unstable = bool(steady_before) and steady_before[-1].status == "unstable"
         if nr is None and ida_fallback and prev_unstable:
             msgs.append("no IDA fallback: the previous steady state is linearly unstable")
         elif nr is None and ida_fallback:
@@ -753,7 +754,7 @@ def sweep_torque(
         if stability:
             lam = growth_rate(dae, y)
             if lam is not None:
-                p.growth_rate, p.growth_frequency = lam.real * sc.rate, abs(lam.imag) * sc.rate
+                p.growth_rate, p.growth_frequency = float(lam.real * sc.rate), float(abs(lam.imag) * sc.rate)
                 if p.growth_rate > 0.0:
                     p.status = "unstable"
                     p.message += f"; linearly unstable: growth rate {p.growth_rate:.4g} 1/s at frequency {p.growth_frequency:.4g} rad/s (co-moving frame)"

@@ -1,0 +1,217 @@
+"""Torque continuation (rodsim.continuation): rescaling, agreement with run(), outputs, CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from rodsim import continuation as cont
+from rodsim.params import ConfigError, Numerics, preset
+from rodsim.solve import newton_steady, run
+from rodsim.swimmer import SwimmerDAE
+
+N = 41
+
+
+def test_physical_state_round_trip_rescales_shape_by_P_ratio():
+    """Repacking a state for another torque keeps the physical shape: q_new = q_old * P_old / P_new."""
+    sw = preset("abf")
+    d1 = SwimmerDAE(sw, Numerics(nodes=15))
+    d2 = SwimmerDAE(cont._scaled(sw, 3.0), Numerics(nodes=15))
+    rng = np.random.default_rng(0)
+    y1 = rng.standard_normal(d1.n)
+    y2 = cont._from_phys(d2, cont._to_phys(d1, y1))
+    np.testing.assert_allclose(y2[d2.pos_idx], y1[d1.pos_idx] / 3.0, rtol=1e-12)
+    np.testing.assert_allclose(y2[d2.th_idx], y1[d1.th_idx] / 3.0, rtol=1e-12)
+    # U, omega in units of M/(mu L^2), 1/(mu L^3/M): the SI values are kept
+    assert y2[d2.iU] * d2.scales.speed == pytest.approx(y1[d1.iU] * d1.scales.speed, rel=1e-12)
+    assert y2[d2.iW] * d2.scales.rate == pytest.approx(y1[d1.iW] * d1.scales.rate, rel=1e-12)
+    np.testing.assert_allclose(d2.unpack(y2).X, d1.unpack(y1).X, rtol=0, atol=1e-14)
+
+
+def test_sweep_values():
+    sw = preset("abf")
+    f = cont.sweep_values(sw, P_max=1.0, points=5)
+    assert len(f) == 5 and np.all(np.diff(f) > 0)
+    assert f[-1] * sw.P == pytest.approx(1.0) and f[0] * sw.P == pytest.approx(1e-3)
+    np.testing.assert_allclose(cont.sweep_values(sw, factors="2, 1,0.5"), [0.5, 1, 2])
+    np.testing.assert_allclose(cont.sweep_values(sw, P_values=[sw.P]), [1.0])
+    for bad in ("0", "-1", "nan", "inf", "a", "", ","):
+        with pytest.raises(ConfigError) as e:
+            cont.sweep_values(sw, factors=bad)
+        assert e.value.field == "--factors"
+    with pytest.raises(ConfigError):
+        cont.sweep_values(sw, P_max=1.0, P_min=2.0)
+    with pytest.raises(ConfigError):
+        cont.sweep_values(sw, P_max=1.0, points=1)
+
+
+@pytest.fixture(scope="module")
+def small_sweep():
+    sw = preset("abf")
+    return cont.sweep_torque(sw, Numerics(nodes=N), [0.01, 0.1, 0.5, 1.0, 2.0], stability=True)
+
+
+def test_sweep_matches_run_at_preset(small_sweep):
+    """Continuation (Newton from the previous state) and run() (IDA from rest + Newton) agree."""
+    s = small_sweep
+    assert s.status == "complete", s.message
+    p = next(q for q in s.points if q.factor == 1.0)
+    res = run(preset("abf"), Numerics(nodes=N))
+    assert res.status == "steady"
+    assert p.U == pytest.approx(res.U, rel=1e-8)
+    assert p.omega == pytest.approx(res.omega, rel=1e-8)
+    assert p.delta_z_L == pytest.approx(res.delta_z_L, rel=1e-5, abs=1e-15)
+    assert p.end_deflection == pytest.approx(math.hypot(res.delta_x_L, res.delta_y_L), rel=1e-5)
+
+
+def test_small_torque_approaches_first_order():
+    """At small P and small chi (default N) the deformation follows the first order (delta r ~ P)."""
+    s = cont.sweep_torque(preset("abf"), Numerics(), [0.003, 0.006], stability=False)
+    a, b = s.points
+    assert a.chi < 0.2 and a.P < 2e-4
+    assert a.end_deflection == pytest.approx(a.end_deflection_first_order, rel=0.03)
+    assert a.delta_z_L == pytest.approx(a.theory["delta_z_L_first_order"], rel=0.05)
+    assert b.end_deflection / a.end_deflection == pytest.approx(2.0, rel=0.02)
+
+
+def test_small_sweep_is_stable(small_sweep):
+    p = small_sweep.points[0]
+    assert p.stable is True and p.growth_rate < 0
+
+
+def test_points_are_consistent(small_sweep):
+    pts = small_sweep.points
+    assert [p.factor for p in pts] == sorted(p.factor for p in pts)
+    for p in pts:
+        assert p.steady and p.method.startswith("newton")
+        assert p.P == pytest.approx(p.swimmer.P)
+        assert p.swimmer.torque == pytest.approx(preset("abf").torque * p.factor)
+        json.dumps(p.row(), allow_nan=False)
+    # rigid kinematics is linear in the torque
+    k = [p.U0 / p.factor for p in pts]
+    np.testing.assert_allclose(k, k[0], rtol=1e-10)
+
+
+def test_outputs_atomic_and_readable(small_sweep, tmp_path):
+    c = small_sweep.write_csv(tmp_path / "s.csv")
+    png = small_sweep.plot(tmp_path / "s.png")
+    assert sorted(os.listdir(tmp_path)) == ["s.csv", "s.png"]  # no temporary left behind
+    rows = list(csv.DictReader(open(c)))
+    assert len(rows) == len(small_sweep.points) and list(rows[0]) == cont.CSV_COLUMNS
+    assert float(rows[0]["P"]) == pytest.approx(small_sweep.points[0].P)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_atomic_write_leaves_old_file_on_error(tmp_path):
+    target = tmp_path / "x.csv"
+    target.write_text("old")
+
+    def boom(f):
+        f.write(b"partial")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError):
+        cont._atomic_write(target, boom)
+    assert target.read_text() == "old"
+    assert os.listdir(tmp_path) == ["x.csv"]
+
+
+def test_growth_rate_matches_ida_decay():
+    """The rightmost eigenvalue is real and negative at small torque; newton + eigen agree with a known state."""
+    sw = preset("abf", torque=4.3e-19)
+    d = SwimmerDAE(sw, Numerics(nodes=N))
+    U0, w0 = d.rigid_kinematics()
+    y0 = np.zeros(d.n)
+    y0[d.iU], y0[d.iW] = U0, w0
+    nr = newton_steady(d, y0)
+    assert nr.converged
+    lam = cont.growth_rate(d, nr.y)
+    assert lam.real < 0
+    # the slowest relaxation: of the order of EI/(zeta_perp L^4) (12.36 for a clamped-free beam)
+    k = -lam.real * d.scales.rate / (sw.EI / (sw.zeta_perp * sw.L**4))
+    assert 5 < k < 40
+
+
+def test_rotation_mode_sweeps_rotation_rate():
+    sw = preset("abf", mode="rotation", rotation_rate=10.0, translation="free")
+    s = cont.sweep_torque(sw, Numerics(nodes=N), [0.1, 1.0, 3.0], stability=False)
+    assert s.status == "complete", s.message
+    for p in s.points:
+        assert p.omega == pytest.approx(10.0 * p.factor, rel=1e-12)  # prescribed
+        assert p.swimmer.rotation_rate == pytest.approx(10.0 * p.factor)
+        assert p.torque_applied > 0 and math.isfinite(p.U)
+    # held: U = 0
+    sh = cont.sweep_torque(preset("abf", mode="rotation", rotation_rate=10.0, translation="held"),
+                           Numerics(nodes=N), [1.0], stability=False)
+    assert sh.points[0].U == 0.0
+
+
+def test_lost_branch_is_bracketed(monkeypatch):
+    """When Newton (and IDA) fail beyond some torque, the sweep bisects and stops with status 'lost'."""
+    sw = preset("abf")
+    import rodsim.solve as solve
+
+    real = solve.newton_steady
+
+    def failing(dae, y0, **kw):
+        r = real(dae, y0, **kw)
+        if dae.eps > 3.0 * sw.P:
+            r.converged = False
+            r.message = "forced failure"
+        return r
+
+    monkeypatch.setattr(solve, "newton_steady", failing)
+    s = cont.sweep_torque(sw, Numerics(nodes=N), [1.0, 2.0, 8.0], stability=False, ida_fallback=False, refine=3)
+    assert s.status == "lost"
+    assert s.P_steady_max <= 3.0 * sw.P < s.P_lost
+    assert s.P_lost / s.P_steady_max < 8.0 / 2.0  # bisection narrowed the bracket
+    assert "no steady state found" in s.message
+
+
+def _cli(argv, capsys):
+    from rodsim import cli
+
+    p = cli._Parser(prog="rodsim")
+    sub = p.add_subparsers(dest="cmd")
+    handler = cont.cli_register(sub)
+    args = p.parse_args(argv)
+    try:
+        rc = handler(args)
+    except ConfigError as e:
+        print(f"rodsim: error: {e}", file=__import__("sys").stderr)
+        rc = 2
+    return rc, capsys.readouterr()
+
+
+def test_cli_sweep_torque_writes_outputs(tmp_path, capsys):
+    out = tmp_path / "sw"
+    rc, cap = _cli(["sweep-torque", "--nodes", "21", "--out", str(out), "--factors", "0.5,1", "--no-stability",
+                    "--json"], capsys)
+    assert rc == 0, cap.err
+    d = json.loads(cap.out)
+    assert d["status"] == "complete" and d["points"] == 2
+    assert sorted(os.listdir(out)) == ["sweep.csv", "sweep.json", "sweep.png"]
+
+
+def test_cli_sweep_torque_bad_input_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "sw"
+    rc, cap = _cli(["sweep-torque", "--out", str(out), "--P-max", "-1"], capsys)
+    assert rc == 2 and cap.err.startswith("rodsim: error: invalid --P-max") and len(cap.err.splitlines()) == 1
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_abf_45_stability_limit_default_nodes():
+    """abf at 45 deg, N = 201: the steady branch is linearly stable up to P ~ 3.5 (Hopf), exists up to P ~ 140."""
+    sw = preset("abf")
+    s = cont.sweep_torque(sw, Numerics(), P_values=[1.0, 2.9, 4.5], ida_fallback=False)
+    assert s.status == "complete"
+    assert 2.9 < s.P_hopf < 4.5
+    p = s.points[-1]
+    assert p.status == "unstable" and p.growth_frequency == pytest.approx(abs(p.omega), rel=0.05)
