@@ -65,8 +65,9 @@ __all__ = [
 
 #: ``complete``: every requested point steady; ``lost``: stopped where no steady
 #: state was found; ``unstable``: stopped at the first linearly unstable steady
-#: state (only with ``stop_at_unstable``); ``failed``: not even the first point.
-SWEEP_STATUSES = ("complete", "lost", "unstable", "failed")
+#: state (only with ``stop_at_unstable``); ``incomplete``: ``numerics.wall_time_max``
+#: (the budget of the whole sweep) ran out; ``failed``: not even the first point.
+SWEEP_STATUSES = ("complete", "lost", "unstable", "incomplete", "failed")
 
 CSV_COLUMNS = [
     "index",
@@ -275,7 +276,8 @@ class Sweep:
 
     @property
     def P_lost(self) -> float | None:
-        lost = [p.P for p in self.points if p.status == "lost"]
+        top = self.P_steady_max
+        lost = [p.P for p in self.points if p.status == "lost" and (top is None or p.P > top)]
         return min(lost) if lost else None
 
     def _stability_bracket(self):
@@ -395,6 +397,12 @@ def _figure(sw: Sweep, Figure):
             ax.plot(x[uns], sim[uns], "x", color="crimson", ms=7, label="unstable steady state")
         ax.set_title(label)
         ax.set_ylabel(unit)
+        vals = np.concatenate([sim, fo if fo is not None else []])
+        vals = vals[np.isfinite(vals)]
+        if vals.size and np.all(vals > 0):
+            ax.set_yscale("log")
+        elif vals.size:
+            ax.set_yscale("symlog", linthresh=max(np.max(np.abs(vals)) * 1e-4, 1e-300))
 
     if ok:
         curve(axs[0, 0], [p.U for p in ok], [p.U_first_order for p in ok], "U (first order: U0 + delta U)", "m/s")
@@ -413,14 +421,18 @@ def _figure(sw: Sweep, Figure):
         if g:
             ax.plot([abs(p.drive) for p in g], [p.growth_rate for p in g], "o-", ms=3.5, label="max Re lambda")
             ax.axhline(0.0, color="k", lw=0.8)
+            ax.set_yscale("symlog", linthresh=10.0)
         ax.set_title("growth rate of the least stable mode")
         ax.set_ylabel("1/s")
-    lost = [p for p in pts if p.status == "lost"]
+    top = sw.P_steady_max
+    lost = [p for p in pts if p.status == "lost" and (top is None or p.P > top)]
     for ax in axs.ravel():
         ax.set_xscale("log")
         ax.set_xlabel(xname)
         for p in lost[:1]:
             ax.axvline(abs(p.drive), color="crimson", ls="--", lw=1.0, label="no steady state found")
+        if sw.P_hopf is not None and kP > 0:
+            ax.axvline(sw.P_hopf / kP, color="darkorange", ls=":", lw=1.0, label="loss of stability (Hopf)")
         if kP > 0:
             sec = ax.secondary_xaxis("top", functions=(lambda m, k=kP: m * k, lambda P, k=kP: P / k))
             sec.set_xlabel("P = M L/EI" + (f",  chi = {kchi / kP:.3g} P" if kchi else ""), fontsize=8)
@@ -429,7 +441,7 @@ def _figure(sw: Sweep, Figure):
             ax.legend(fontsize=7)
     fig.suptitle(
         f"rodsim sweep-torque: {base.mode}, alpha = {base.alpha_deg:g} deg, N = {sw.numerics.n_nodes}: "
-        f"{sw.status} - {sw.message}",
+        f"{sw.status} - {sw.message[:160]}",
         fontsize=9,
     )
     return fig
@@ -766,8 +778,9 @@ def sweep_torque(
     while queue:
         f, depth = queue.pop(0)
         if time.perf_counter() > deadline:
-            status = "lost" if pts else "failed"
-            message = f"wall_time_max = {numerics.wall_time_max:g} s reached before factor {f:.4g}"
+            status = "incomplete" if any(q.steady for q in pts) else "failed"
+            message = (f"wall_time_max = {numerics.wall_time_max:g} s (budget of the whole sweep) reached before "
+                       f"P = {_scaled(swimmer, f).P:.4g}")
             break
         p, ph = solve_at(f)
         pts.append(p)

@@ -215,3 +215,8 @@ def test_abf_45_stability_limit_default_nodes():
     assert 2.9 < s.P_hopf < 4.5
     p = s.points[-1]
     assert p.status == "unstable" and p.growth_frequency == pytest.approx(abs(p.omega), rel=0.05)
+
+
+def test_wall_time_budget_gives_incomplete():
+    s = cont.sweep_torque(preset("abf"), Numerics(nodes=N, wall_time_max=1e-6), [0.5, 1.0], stability=False)
+    assert s.status == "failed" and "wall_time_max" in s.message and s.points == []
