@@ -580,9 +580,14 @@ def _ida_relax(dae: SwimmerDAE, y0, numerics: Numerics, t_span: float, deadline:
     """Short IDA run from ``y0`` (non-dimensional ``t_span``); ``(y_end, settled, message)``."""
     import sksundae as sun
 
-    from .solve import _make_ida, _shape_rate, T_RELAX_FACTOR  # noqa: PLC2701 - same package
+    from . import solve as _solve
 
-    t_relax = dae.zperp / (dae.EI * T_RELAX_FACTOR)
+    t_relax = dae.zperp / (dae.EI * _solve.T_RELAX_FACTOR)
+    # the driver's tolerances (raised to the round-off floor of a stiff rod where it does that)
+    if hasattr(_solve, "effective_tolerances"):
+        rtol, atol_s = _solve.effective_tolerances(dae, numerics)
+    else:
+        rtol, atol_s = numerics.rtol, numerics.atol
     y, yp = dae.consistent_rates(np.array(y0, float))
     bad = {"msg": None}
 
@@ -611,11 +616,13 @@ def _ida_relax(dae: SwimmerDAE, y0, numerics: Numerics, t_span: float, deadline:
             return
         JJ[:] = data
 
-    atol = np.full(dae.n, numerics.atol)
-    atol[dae.algebraic_idx] = 1e30
+    atol = np.full(dae.n, atol_s)
+    atol[dae.algebraic_idx] = 1e30  # as in solve.run: U, omega out of the error test
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        solver = _make_ida(sun, resfn, jacfn, dae, numerics, atol, t_span)
+        solver = sun.ida.IDA(resfn, jacfn=jacfn, linsolver="sparse", sparsity=dae.sparsity,
+                             algebraic_idx=dae.algebraic_idx, rtol=rtol, atol=atol,
+                             max_num_steps=max(int(max_steps), 10), max_step=t_span / 10.0)
     init = solver.init_step(0.0, y, yp)
     if not init.success:
         return y, False, f"IDA initialisation failed: {init.message}"
@@ -634,7 +641,7 @@ def _ida_relax(dae: SwimmerDAE, y0, numerics: Numerics, t_span: float, deadline:
         if not (np.all(np.isfinite(yy)) and np.all(np.isfinite(yyp))):
             return last, False, "IDA: state not finite"
         last = yy.copy()
-        rate = _shape_rate(dae, yy, yyp, t_relax)
+        rate = _solve._shape_rate(dae, yy, yyp, t_relax)
         if rate < numerics.steady_tol * 100.0:  # close enough for Newton to finish
             return last, True, f"IDA settled (shape rate {rate:.3g}) at t = {t / t_relax:.3g} T_relax"
         if t >= t_span * (1 - 1e-12) or steps >= max_steps or time.perf_counter() > deadline:
@@ -771,7 +778,8 @@ def sweep_torque(
                     p.status = "unstable"
                     p.message += f"; linearly unstable: growth rate {p.growth_rate:.4g} 1/s at frequency {p.growth_frequency:.4g} rad/s (co-moving frame)"
         if keep_shapes:
-            p.x = s.X * sc.length
+            X = dae.points(s.X) if hasattr(dae, "points") else s.X
+            p.x = X * sc.length
         p.wall_time_s = time.perf_counter() - t0
         return p, _to_phys(dae, y)
 

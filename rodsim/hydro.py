@@ -56,11 +56,12 @@ def lighthill_coefficients(mu, Lam, r):
     return zperp, zpar, zpar / zperp
 
 
-def node_loads(xm, xc, xp, v, U, omega, wm, wp, zeta_perp, rho):
+def node_loads(xm, xc, xp, v, U, omega, wt_m, wt_p, wl_m, wl_p, zeta_perp, rho):
     """RFT force on each node (tuples of components; arrays or Jets).
 
-    ``wm``, ``wp`` (0 or 1) switch the previous / next chord on, so the end
-    nodes use their single chord.
+    ``wt_m``, ``wt_p`` (0 or 1) switch the previous / next chord on in the node
+    tangent, ``wl_m``, ``wl_p`` in its Voronoi length (an end node uses its
+    single chord; a node carrying no drag has zero length).
 
     Returns
     -------
@@ -71,11 +72,11 @@ def node_loads(xm, xc, xp, v, U, omega, wm, wp, zeta_perp, rho):
     ep = J.vsub(xp, xc)
     lm = J.sqrt(J.dot(em, em))
     lp = J.sqrt(J.dot(ep, ep))
-    im, ip = wm / lm, wp / lp
+    im, ip = wt_m / lm, wt_p / lp
     tt = tuple(em[m] * im + ep[m] * ip for m in range(3))
     it = 1.0 / J.sqrt(J.dot(tt, tt))
     t = tuple(tt[m] * it for m in range(3))
-    ell = 0.5 * (lm * wm + lp * wp)
+    ell = 0.5 * (lm * wl_m + lp * wl_p)
     V = (v[0] - omega * xc[1], v[1] + omega * xc[0], v[2] + U)
     k = (1.0 - rho) * J.dot(t, V)
     c = (-zeta_perp) * ell
@@ -84,36 +85,44 @@ def node_loads(xm, xc, xp, v, U, omega, wm, wp, zeta_perp, rho):
     return F, F[2], Tz
 
 
-def edge_twist_loads(x0, x1, thdot, omega, zeta_r):
-    """Viscous torque ``T_j`` about each edge tangent, and its z component ``T_j t_z``."""
+def edge_twist_loads(x0, x1, thdot, omega, zeta_r, mask=1.0):
+    """Viscous torque ``T_j`` about each edge tangent, and its z component ``T_j t_z``.
+
+    ``mask`` (0 or 1 per edge) switches the drag of an edge off.
+    """
     e = J.vsub(x1, x0)
     le = J.sqrt(J.dot(e, e))
     tz = e[2] / le
-    T = ((-zeta_r) * le) * (omega * tz + thdot)
+    T = ((-zeta_r) * mask * le) * (omega * tz + thdot)
     return T, T * tz
 
 
 def node_neighbours(X):
-    """``(X_prev, X_next, wm, wp)``; an end node's missing neighbour is mirrored and switched off."""
+    """``(X_prev, X_next)``; an end node's missing neighbour is its mirror image (given zero weight)."""
     Xm = np.empty_like(X)
     Xp = np.empty_like(X)
     Xm[1:] = X[:-1]
     Xm[0] = 2 * X[0] - X[1]
     Xp[:-1] = X[1:]
     Xp[-1] = 2 * X[-1] - X[-2]
-    wm = np.ones(len(X))
-    wp = np.ones(len(X))
-    wm[0] = 0.0
-    wp[-1] = 0.0
-    return Xm, Xp, wm, wp
+    return Xm, Xp
+
+
+def end_weights(n_nodes):
+    """Weights of a plain rod: every node drags, the ends on their single chord."""
+    wm, wp = np.ones(n_nodes), np.ones(n_nodes)
+    wm[0], wp[-1] = 0.0, 0.0
+    return wm, wp, wm, wp, np.ones(n_nodes - 1)
 
 
 def _c(a):
     return (a[:, 0], a[:, 1], a[:, 2])
 
 
-def loads(X, Xd, thd, U, omega, zeta_perp, rho, zeta_r):
+def loads(X, Xd, thd, U, omega, zeta_perp, rho, zeta_r, weights=None):
     """All loads as arrays.
+
+    ``weights``: ``(wt_m, wt_p, wl_m, wl_p, edge_mask)`` (default :func:`end_weights`).
 
     Returns
     -------
@@ -121,19 +130,20 @@ def loads(X, Xd, thd, U, omega, zeta_perp, rho, zeta_r):
     T : (N-1,) torques about the edge tangents.
     Fz, Tz : the filament's total z force and z torque about the origin.
     """
-    Xm, Xp, wm, wp = node_neighbours(X)
-    F, Fz, Tz = node_loads(_c(Xm), _c(X), _c(Xp), _c(Xd), U, omega, wm, wp, zeta_perp, rho)
-    T, Tzt = edge_twist_loads(_c(X[:-1]), _c(X[1:]), thd, omega, zeta_r)
+    wt_m, wt_p, wl_m, wl_p, emask = end_weights(len(X)) if weights is None else weights
+    Xm, Xp = node_neighbours(X)
+    F, Fz, Tz = node_loads(_c(Xm), _c(X), _c(Xp), _c(Xd), U, omega, wt_m, wt_p, wl_m, wl_p, zeta_perp, rho)
+    T, Tzt = edge_twist_loads(_c(X[:-1]), _c(X[1:]), thd, omega, zeta_r, emask)
     return np.stack(F, axis=1), T, float(np.sum(Fz)), float(np.sum(Tz) + np.sum(Tzt))
 
 
 def seed_nodes(X, Xd, U, omega):
     """Local variables of every node's drag stencil as first-order Jets (``N_NODE`` each)."""
-    Xm, Xp, wm, wp = node_neighbours(X)
+    Xm, Xp = node_neighbours(X)
     n = X.shape[0]
     vals = np.concatenate([Xm, X, Xp, Xd, np.full((n, 1), U), np.full((n, 1), omega)], axis=1)
     v = J.seed(vals, N_NODE, False)
-    return (v[0], v[1], v[2]), (v[3], v[4], v[5]), (v[6], v[7], v[8]), (v[9], v[10], v[11]), v[12], v[13], wm, wp
+    return (v[0], v[1], v[2]), (v[3], v[4], v[5]), (v[6], v[7], v[8]), (v[9], v[10], v[11]), v[12], v[13]
 
 
 def seed_edges(X, thd, omega):

@@ -92,6 +92,7 @@ class Result:
     njev: int = 0
     wall_time_s: float = 0.0
     shape_rate: float = math.nan
+    rtol_used: float = math.nan
     newton: dict = field(default_factory=dict)
     history: dict = field(default_factory=dict)
     transient: list = field(default_factory=list)
@@ -168,6 +169,7 @@ class Result:
             "njev": self.njev,
             "t_final": self.t_final,
             "shape_rate": self.shape_rate,
+            "rtol_used": self.rtol_used,
             "torque_applied": self.torque_applied,
             "U_hat": self.swimmer.U_hat,
             "newton": self.newton,

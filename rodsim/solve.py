@@ -34,6 +34,7 @@ from .swimmer import SwimmerDAE
 __all__ = ["run", "newton_steady", "NewtonResult", "T_RELAX_FACTOR"]
 
 T_RELAX_FACTOR = 1.8751040687119611**4  # clamped-free beam, first mode
+STALL_TOL = 1e-6  # Newton: a stalled update below this (scaled unknowns) is round-off
 
 
 class _Abort(Exception):
@@ -57,7 +58,7 @@ def newton_steady(dae: SwimmerDAE, y0: np.ndarray, tol: float = 1e-12, max_iter:
     """
     y = np.array(y0, dtype=float)
     zero = np.zeros_like(y)
-    step = math.inf
+    step = prev = math.inf
     r = dae.residual(y, zero)
     for k in range(1, max_iter + 1):
         Jy, _ = dae.jacobian_data(y, zero)
@@ -73,17 +74,46 @@ def newton_steady(dae: SwimmerDAE, y0: np.ndarray, tol: float = 1e-12, max_iter:
         scale = max(1.0, float(np.max(np.abs(y))))
         if step <= tol * scale:
             return NewtonResult(y, True, k, float(np.max(np.abs(r))), f"Newton converged in {k} iterations")
+        # a very stiff rod (P -> 0) has a round-off floor of order eps_mach/(P h^3)
+        # in the scaled unknowns: accept a stalled update once it is that small
+        if k >= 3 and step >= 0.5 * prev and step <= STALL_TOL * scale:
+            return NewtonResult(
+                y, True, k, float(np.max(np.abs(r))),
+                f"Newton converged to round-off in {k} iterations (update stalled at {step:.2g})",
+            )
+        prev = step
     return NewtonResult(y, False, max_iter, float(np.max(np.abs(r))), f"Newton: no convergence in {max_iter} iterations (last step {step:.3g})")
 
 
-def _make_ida(sun, resfn, jacfn, dae, numerics, atol, t_max):
+ROUNDOFF_MARGIN = 100.0
+
+
+def effective_tolerances(dae: SwimmerDAE, numerics: Numerics) -> tuple[float, float]:
+    """``(rtol, atol)`` for IDA: the requested ones, raised to the round-off floor of a stiff rod.
+
+    The shape unknowns are scaled by ``P L``; the bending strains of an edge
+    ``h`` long carry round-off ``eps_mach`` against a deformation signal
+    ``~P h``, so IDA's error test cannot be met below ``~eps_mach/(P h)``: it
+    then shrinks its step without end. Measured (abf, 81 nodes): P = 3.5e-6
+    takes 6557 steps at rtol 1e-8 and 639 at 1e-7; P = 3.5e-7 cannot pass at
+    1e-8 and takes 409 steps at 1e-6. Hence ``rtol >= 100 eps_mach/(P h)``. The
+    steady state itself is Newton-polished, so this costs transient accuracy only.
+    """
+    h = 1.0 / (dae.N - 1.5)
+    floor = ROUNDOFF_MARGIN * np.finfo(float).eps / (dae.eps * h)
+    rtol = max(numerics.rtol, floor)
+    atol = numerics.atol * rtol / numerics.rtol
+    return rtol, atol
+
+
+def _make_ida(sun, resfn, jacfn, dae, numerics, rtol, atol, t_max):
     return sun.ida.IDA(
         resfn,
         jacfn=jacfn,
         linsolver="sparse",
         sparsity=dae.sparsity,
         algebraic_idx=dae.algebraic_idx,
-        rtol=numerics.rtol,
+        rtol=rtol,
         atol=atol,
         max_num_steps=numerics.max_steps,
         max_step=t_max / 10.0,
@@ -168,12 +198,13 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
     # of order EA/(zeta L), so their round-off alone would fail every error test
     # and collapse the step. They stay in the Newton system, and the final
     # state is polished by Newton anyway.
-    atol = np.full(dae.n, numerics.atol)
+    rtol, atol_s = effective_tolerances(dae, numerics)
+    atol = np.full(dae.n, atol_s)
     atol[dae.algebraic_idx] = 1e30
     with warnings.catch_warnings():
         # sksundae notes that its own sparse FD Jacobian is unused: we pass jacfn
         warnings.simplefilter("ignore", UserWarning)
-        solver = _make_ida(sun, resfn, jacfn, dae, numerics, atol, t_max)
+        solver = _make_ida(sun, resfn, jacfn, dae, numerics, rtol, atol, t_max)
     init = solver.init_step(0.0, y, yp)
     status, message = "not_steady", ""
     steps, rate, t = 0, math.inf, 0.0
@@ -252,6 +283,7 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
     res.njev = njev
     res.shape_rate = rate
     res.newton = newton_info
+    res.rtol_used = rtol
     res.history = {"t": np.array(times) * sc.time, "rate": np.array(rates)}
     res.transient = [(ts * sc.time, dae_positions_SI(dae, ys)) for ts, ys in samples]
     if transient_samples and status == "steady":
@@ -263,7 +295,8 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
 
 
 def dae_positions_SI(dae: SwimmerDAE, y) -> np.ndarray:
-    return dae.unpack(y).X * dae.scales.length
+    """Positions of the physical nodes (the clamp's ghost node left out), in metres."""
+    return dae.points(dae.unpack(y).X) * dae.scales.length
 
 
 def _blank_if_not_finite(res: Result):
@@ -277,14 +310,17 @@ def _make_result(dae: SwimmerDAE, swimmer, numerics, status, message, y, U0, w0)
     from .hydro import head_torque
 
     sc = dae.scales
-    X, _, th, U, w, _, _ = dae.unpack(y)
-    N = dae.N
-    Fn, T, _, Tz = dae._loads(X, np.zeros((N, 3)), np.zeros(N - 1), U, w)
+    Xr, _, th, U, w, _, _ = dae.unpack(y)
+    Fr, T, _, Tz = dae._loads(Xr, np.zeros_like(Xr), np.zeros(dae.N - 1), U, w)
+    # reported points: the clamp point s = 0 (no load of its own) and nodes 1..
+    X = dae.points(Xr)
+    Fn = np.vstack([np.zeros(3), Fr[1:]])
+    N = len(X)
     # F(s) = int_s^L f (eq. Fintegral). Node i's load stands for its Voronoi cell,
     # which at s_i is half beyond (interior), wholly beyond (s = 0) or wholly
     # before (s = L) the cut
     half = np.full(N, 0.5)
-    half[0], half[-1] = 0.0, 1.0
+    half[-1] = 1.0
     tail = np.cumsum(Fn[::-1], axis=0)[::-1]
     Fint = tail - half[:, None] * Fn
     # M(s) + r x F = int_s^L (r x f + N) (eq. Mintegral)
@@ -315,7 +351,7 @@ def _make_result(dae: SwimmerDAE, swimmer, numerics, status, message, y, U0, w0)
         U0=U0 * sc.speed,
         omega0=w0 * sc.rate,
         s=dae.s * sc.length,
-        x_ref=dae.ref.x * sc.length,
+        x_ref=dae.points(dae.ref.x) * sc.length,
         x=X * sc.length,
         theta=th,
         internal_force=Fint * sc.force,

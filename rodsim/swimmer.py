@@ -30,7 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import hydro
-from .helix import discretise, frenet_frame
+from .helix import centreline, discretise, frenet_frame
 from .params import Numerics, Swimmer
 from .rod import energy as rod_energy
 from .scales import Scales
@@ -49,7 +49,16 @@ class State(NamedTuple):
 
 
 class SwimmerDAE:
-    """Residual ``F(y, yp)`` and its sparse Jacobian ``dF/dy + cj dF/dyp``."""
+    """Residual ``F(y, yp)`` and its sparse Jacobian ``dF/dy + cj dF/dyp``.
+
+    Rod arrays (``ref.x``, :meth:`unpack`) start with the clamp's ghost node
+    at ``s = -h/2``; :meth:`points` gives the reported points (the clamp point
+    ``s = 0`` and the nodes ``s > 0``), :attr:`s` their arclengths.
+    """
+
+    def points(self, X):
+        """Reported points: the clamp point (fixed) and the rod nodes beyond it."""
+        return np.vstack([self.x_clamp, X[1:]])
 
     def __init__(self, swimmer: Swimmer, numerics: Numerics):
         self.swimmer = swimmer
@@ -68,11 +77,32 @@ class SwimmerDAE:
         self.omega_given = swimmer.rotation_rate * sc.time if swimmer.mode == "rotation" else 0.0
 
         ell = sc.length
-        self.s, x = discretise(1.0, N, swimmer.R0 / ell, swimmer.wavelength / ell, swimmer.handedness, swimmer.pitch / ell)
-        d1, _, _ = frenet_frame(self.s[:1], swimmer.alpha, swimmer.wavelength / ell, swimmer.handedness)
+        # Clamp: the clamped edge (nodes 0 and 1, and its twist) is centred on
+        # s = 0, nodes at s_k = (k - 1/2) h, h = L/(N - 3/2): node 0 is a ghost
+        # inside the head. Clamping an edge [0, h] instead makes the rod behave as
+        # if clamped at s = h/2, and end deflections converge at first order.
+        # The reported points are the clamp point s = 0 and nodes 1 .. N-1.
+        N = self.N = numerics.n_nodes
+        geo = (swimmer.R0 / ell, swimmer.wavelength / ell, swimmer.handedness, swimmer.pitch / ell)
+        h = 1.0 / (N - 1.5)
+        s_rod = (np.arange(N) - 0.5) * h
+        s_rod[-1] = 1.0
+        x = centreline(s_rod, *geo)
+        self.s = np.concatenate([[0.0], s_rod[1:]])
+        self.x_clamp = centreline(np.zeros(1), *geo)
+        d1, _, _ = frenet_frame(np.zeros(1), swimmer.alpha, swimmer.wavelength / ell, swimmer.handedness)
         self.ref = rod_energy.make_reference(
             x, d1[0], self.EI, sc.stiffness(swimmer.GJ), swimmer.EA * ell / sc.torque
         )
+        # drag weights: the ghost carries none; node 1's Voronoi cell is [0, h];
+        # only the half s > 0 of the clamped edge feels the rotational drag
+        wt_m, wt_p = np.ones(N), np.ones(N)
+        wt_m[0], wt_p[-1] = 0.0, 0.0
+        wl_m, wl_p = wt_m.copy(), wt_p.copy()
+        wl_p[0] = 0.0
+        edge_mask = np.ones(N - 1)
+        edge_mask[0] = 0.5
+        self.weights = (wt_m, wt_p, wl_m, wl_p, edge_mask)
 
         # free unknowns: per free node i >= 2, (q_i (3), theta_{i-1}); then U, omega
         self.n = 4 * (N - 2) + 2
@@ -112,7 +142,7 @@ class SwimmerDAE:
 
     # --- residual ---------------------------------------------------------
     def _loads(self, X, Xd, thd, U, w):
-        return hydro.loads(X, Xd, thd, U, w, self.zperp, self.rho, self.zr)
+        return hydro.loads(X, Xd, thd, U, w, self.zperp, self.rho, self.zr, self.weights)
 
     def balances(self, Fz, Tz, U, w, drive=1.0):
         """Residuals of the ``U`` and ``omega`` rows from the filament's total z force and torque.
@@ -175,10 +205,11 @@ class SwimmerDAE:
         rate = [np.zeros(len(ev), dtype=bool)]
         # drag: first-order jets over the local variables of each node / edge stencil
         (ncols, nscale, nrate), (ecols, escale, erate) = self._stencil_maps()
-        xm, xc, xp, v, Uj, wj, wm, wp = hydro.seed_nodes(X, Xd, U, w)
-        F, Fz, Tzn = hydro.node_loads(xm, xc, xp, v, Uj, wj, wm, wp, self.zperp, self.rho)
+        xm, xc, xp, v, Uj, wj = hydro.seed_nodes(X, Xd, U, w)
+        wt_m, wt_p, wl_m, wl_p, emask = self.weights
+        F, Fz, Tzn = hydro.node_loads(xm, xc, xp, v, Uj, wj, wt_m, wt_p, wl_m, wl_p, self.zperp, self.rho)
         x0, x1, td, we = hydro.seed_edges(X, thd, w)
-        T, Tze = hydro.edge_twist_loads(x0, x1, td, we, self.zr)
+        T, Tze = hydro.edge_twist_loads(x0, x1, td, we, self.zr, emask)
         i, j = np.arange(N), np.arange(N - 1)
         node_out = [(f2f[3 * i + c], F[c].g) for c in range(3)]
         edge_out = [(f2f[3 * N + j], T.g)]

@@ -23,11 +23,11 @@ def main():
         q = [tc.newton_case(preset("abf", **kw), N) for N in Ns]
         tc.table(title, Ns, {k: [x[k] for x in q] for k in tc.KEYS})
         tc.table(title + ", Richardson with the nominal p = 2", Ns, {k: [x[k] for x in q] for k in tc.KEYS}, p_rich=2.0)
-    print("\n  static cantilever (rodsim.rod.energy): tip error vs N = 11..161, rodsim clamp / clamp edge centred on s=0")
+    print("\n  static cantilever (rodsim.rod.energy): tip error vs N = 11..161, edge [0, h] clamped / clamped edge centred on s = 0 (rodsim)")
     Ns = (11, 21, 41, 81, 161)
     for centred in (False, True):
         e = [tc._cantilever_tip(N, centred) - 1 / 3 for N in Ns]
-        print("   ", "centred" if centred else "rodsim ", " ".join(f"{x:+.3e}" for x in e), " orders", np.round(np.log2(np.abs(np.array(e[:-1]) / np.array(e[1:]))), 2))
+        print("   ", "centred" if centred else "[0, h] ", " ".join(f"{x:+.3e}" for x in e), " orders", np.round(np.log2(np.abs(np.array(e[:-1]) / np.array(e[1:]))), 2))
 
     print("\n== 3a. stiff limit, N = 81: f = sim/P at P and successive-difference log-log slopes (1: f = a + b P)")
     for name in ("abf", "salmonella"):

@@ -6,15 +6,13 @@ meshes and assert the *observed* order p = log2(|q_{N}-q_{2N}| / |q_{2N}-q_{4N}|
 measurements are in docs/convergence.md, printed by ``python scripts/convergence_tables.py``
 (and by ``pytest -s`` here).
 
-Nominal order of the scheme: second order in the node spacing h = L/(N-1) for the interior
-(discrete elastic rod with Voronoi-length bending, trapezoidal lumped nodal RFT drag, chords of
-the exact helix). Measured finding: the clamp (nodes 0 and 1 and the twist of edge 0 held)
-puts the effective clamp at the midpoint of edge 0, s = h/2, an O(h) error in the clamp
-rotation. Quantities the clamp rotation reaches at leading order (the transverse end
-deflection, and delta U once the O(h^2) interior error has fallen below it) are
-asymptotically *first* order; U, omega, delta z(L) stay second order. The test
-``test_cantilever_clamp_is_first_order`` shows it on a bare static cantilever
-(rodsim.rod.energy only).
+Nominal order of the scheme: second order in the node spacing h (discrete elastic rod with
+Voronoi-length bending, trapezoidal lumped nodal RFT drag, chords of the exact helix, and the
+clamped edge centred on the clamp s = 0, nodes at s_k = (k - 1/2) h). A first version clamped
+the edge [0, h] instead; this suite found that it acts as a clamp at s = h/2 and made the
+transverse end deflection (and eventually delta U) first order: ``test_cantilever_clamp_order``
+keeps that evidence on a bare static cantilever (rodsim.rod.energy only). With the centred clamp
+every quantity is second order (measured below).
 
 Most steady states here come from ``newton_steady`` from the rigid helix (tens of ms);
 ``test_time_stepped_equals_direct_newton`` shows it equals ``run()`` to ~1e-15 in U.
@@ -110,13 +108,10 @@ def test_discretisation_orders_fast(disc_fast):
     assert all(r.status == "steady" for r in disc_fast)
     q = [quantities(r) for r in disc_fast]
     p = table("abf turns=2 alpha=20, run()", FAST_N, {k: [x[k] for x in q] for k in KEYS})
-    # measured (41, 81, 161): U 2.01, 2.00; dz 1.99, 2.00 -> second order, |p-2| < 0.1 (5x the spread)
-    assert abs(p["U"][-1] - 2) < 0.1 and abs(p["U"][-2] - 2) < 0.1
-    assert abs(p["dz"][-1] - 2) < 0.1 and abs(p["dz"][-2] - 2) < 0.1
-    # delta U: 2.00, 1.91, 1.77 falling (the O(h) clamp term takes over, 1.60 at N=641): 1.5 < p < 2.2
-    assert 1.5 < p["dU"][-1] < 2.2
-    # transverse end deflection: 1.36, 1.25, 1.15 falling towards 1 (clamp at s = h/2): 1.0 < p < 1.5
-    assert 1.0 < p["rho"][-1] < 1.5 and p["rho"][-1] < p["rho"][-2]
+    # measured (21..161): U 2.06, 2.03; dU 2.14, 2.09; dz 2.00, 2.01; rho 2.00, 2.01 -> second
+    # order; asserted |p-2| < 0.15 at the two finest triples (about twice the largest deviation)
+    for k in ("U", "dU", "dz", "rho"):
+        assert np.all(np.abs(p[k][-2:] - 2) < 0.15), (k, p[k])
 
 
 @pytest.mark.slow
@@ -127,9 +122,9 @@ def test_discretisation_orders_abf_preset_slow():
     assert all(r.status == "steady" for r in res)
     q = [quantities(r) for r in res]
     p = table("abf preset, run()", Ns, {k: [x[k] for x in q] for k in KEYS})
-    # measured: dU 2.67, 2.41; dz 1.81, 2.08; rho 1.80, 1.95; U non-monotone then 1.54 (the rigid U0 error
-    # changes sign near N = 60 at alpha 45, where its h^2 coefficient nearly vanishes)
-    assert 2.0 < p["dU"][-1] < 2.9 and 2.0 < p["dU"][-2] < 3.0
+    # measured (41..321): dU 2.85, 2.83; dz 1.72, 1.91; rho 1.80, 1.95; U non-monotone then 1.60 (the
+    # rigid U0 error changes sign near N = 60 at alpha 45, where its h^2 coefficient nearly vanishes)
+    assert 2.0 < p["dU"][-1] < 3.1 and 2.0 < p["dU"][-2] < 3.1
     assert abs(p["dz"][-1] - 2) < 0.3 and abs(p["rho"][-1] - 2) < 0.3
     assert 1.3 < p["U"][-1] < 2.2
 
@@ -146,18 +141,10 @@ def disc_asymptotic():
 def test_discretisation_asymptotic_orders_slow(disc_asymptotic):
     q = disc_asymptotic
     p = table("abf turns=2 alpha=20, Newton, to N=1281", ASYM_N, {k: [x[k] for x in q] for k in KEYS})
-    # measured at the finest triple: U 2.00, dz 2.00, rho 1.09 (1.25, 1.15, 1.09: -> 1), dU 1.60 (falling)
-    assert abs(p["U"][-1] - 2) < 0.05 and abs(p["dz"][-1] - 2) < 0.05
-    assert abs(p["rho"][-1] - 1) < 0.2 and np.all(np.diff(p["rho"]) < 0)
-    assert p["dU"][-1] < 1.8 and p["dU"][-1] < p["dU"][-3]
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="clamp of nodes 0, 1 sits at s = h/2: first order transverse deflection")
-def test_transverse_deflection_second_order_slow(disc_asymptotic):
-    """Fails now (strict xfail): passes once the clamp is second order; then drop the xfail."""
-    p = orders([x["rho"] for x in disc_asymptotic])
-    assert abs(p[-1] - 2) < 0.3
+    # measured (41..1281): U 2.03 .. 2.00, dU 2.09 .. 2.01, dz 2.01 .. 2.00, rho 2.01 .. 2.00;
+    # asserted |p - 2| < 0.05 for every quantity at the finest triple
+    for k in ("U", "dU", "dz", "rho"):
+        assert abs(p[k][-1] - 2) < 0.05, (k, p[k])
 
 
 def _cantilever_tip(N, centred):
@@ -179,11 +166,11 @@ def _cantilever_tip(N, centred):
     return u[3 * (N - 1)] / 1e-6
 
 
-def test_cantilever_clamp_is_first_order():
-    """The clamp as rodsim uses it is first order; centring the clamped edge on s = 0 makes it second order.
+def test_cantilever_clamp_order():
+    """Clamping the edge [0, h] is first order; centring the clamped edge on s = 0 (rodsim's clamp) is second.
 
-    Measured orders (N = 11..161): 0.98, 0.99, 0.99, 1.00 and 2.07, 2.04, 2.02, 2.01; the error at the
-    rodsim clamp is -h/2 (F L^2/EI): the rod behaves as clamped at s = h/2.
+    Measured orders (N = 11..161): 0.98, 0.99, 0.99, 1.00 and 2.07, 2.04, 2.02, 2.01; the error of the
+    uncentred clamp is -h/2 (F L^2/EI): that rod behaves as clamped at s = h/2.
     """
     Ns = (11, 21, 41, 81, 161)
     e0 = [_cantilever_tip(N, False) - 1 / 3 for N in Ns]
@@ -289,12 +276,13 @@ def test_stiff_limit_approaches_first_order_theory():
     e = stiff_to_theory("abf", 45.0, Ns)
     p = {k: np.log2(np.abs(v[:-1] / v[1:])) for k, v in e.items()}
     print("\nabf 45 stiff vs theory", {k: np.round(v, 5) for k, v in e.items()}, {k: np.round(v, 2) for k, v in p.items()})
-    # measured (pairs from 81 on): dz 1.92, 1.99; dx 1.75, 1.70; dU 2.77, 2.84; shape (max norm) = dx
-    assert np.all(np.abs(p["dz"][1:] - 2) < 0.2)
-    assert np.all((1.4 < p["dx"][1:]) & (p["dx"][1:] < 2.0)) and np.all((1.4 < p["shape"][1:]) & (p["shape"][1:] < 2.0))
+    # measured (pairs from 81 on): dz 1.93, 1.99; dx 1.93, 1.99; dU 2.81, 2.87 (pre-asymptotic,
+    # from above); shape (max norm) = dx. Asserted |p - 2| < 0.15 (dz, dx, shape), 2.3 < p < 3.2 (dU)
+    for k in ("dz", "dx", "shape"):
+        assert np.all(np.abs(p[k][1:] - 2) < 0.15), (k, p[k])
     assert np.all((2.3 < p["dU"][1:]) & (p["dU"][1:] < 3.2))
-    # at N = 321: measured errors dU 1.5%, dz 0.9%, dx 1.2%
-    assert abs(e["dz"][-1]) < 0.03 and abs(e["dx"][-1]) < 0.03 and abs(e["dU"][-1]) < 0.05
+    # at N = 321: measured errors dU 1.5%, dz 0.9%, dx 0.8%; asserted 2x
+    assert abs(e["dz"][-1]) < 0.02 and abs(e["dx"][-1]) < 0.02 and abs(e["dU"][-1]) < 0.03
 
 
 @pytest.mark.slow
@@ -305,11 +293,11 @@ def test_stiff_limit_approaches_first_order_theory_slow(name, alpha):
     p = {k: np.log2(np.abs(v[:-1] / v[1:])) for k, v in e.items()}
     print(f"\n{name} {alpha} stiff vs theory", {k: np.round(v, 5) for k, v in e.items()},
           {k: np.round(v, 2) for k, v in p.items()})
-    # finest pair, measured over the four cases: dz 2.00..2.25; dx 1.35..1.69 (the O(h) clamp); dU 1.89..2.75
+    # finest pair, measured over the four cases: dz 2.00..2.25; dx 2.00..2.10; dU 1.79..2.78
     assert abs(p["dz"][-1] - 2) < 0.35
-    assert 1.2 < p["dx"][-1] < 1.9
-    assert 1.7 < p["dU"][-1] < 3.0
-    # at N = 641: |error| measured <= 0.4% (dz), 0.5% (dx), 1.1% (dU); asserted 1%, 1%, 2%
+    assert abs(p["dx"][-1] - 2) < 0.2
+    assert 1.6 < p["dU"][-1] < 3.0
+    # at N = 641: |error| measured <= 0.40% (dz), 0.32% (dx), 1.19% (dU); asserted 1%, 1%, 2%
     assert abs(e["dz"][-1]) < 0.01 and abs(e["dx"][-1]) < 0.01 and abs(e["dU"][-1]) < 0.02
 
 

@@ -218,8 +218,9 @@ def test_discrete_curvature_and_twist(exported, res):
     # the regular discrete helix: constant curvature close to sin^2(alpha)/R0, twist exactly h sin cos / R0
     kappa0 = math.sin(sw.alpha) ** 2 / sw.R0
     tau0 = sw.handedness * math.sin(sw.alpha) * math.cos(sw.alpha) / sw.R0
-    np.testing.assert_allclose(ref["curvature"], ref["curvature"][1], rtol=1e-9)
-    assert abs(ref["curvature"][1] / kappa0 - 1) < 0.05
+    # (the first interval, clamp point to node 1, is h/2 long: the regular part starts at point 2)
+    np.testing.assert_allclose(ref["curvature"][2:], ref["curvature"][3], rtol=1e-9)
+    assert abs(ref["curvature"][3] / kappa0 - 1) < 0.05
     np.testing.assert_allclose(ref["twist"], tau0, rtol=1e-9)
     # the steady twist strain is the one of the rod's energy: M . t = GJ (twist - tau0),
     # up to the O(h^2) gap between node and edge quantities

@@ -34,7 +34,7 @@ def test_direct_newton_from_rigid_helix_finds_the_same_state(abf41):
     assert nr.converged
     U = nr.y[d.iU] * d.scales.speed
     assert U == pytest.approx(abf41.U, rel=1e-9)
-    X = d.unpack(nr.y).X * d.scales.length
+    X = d.points(d.unpack(nr.y).X) * d.scales.length
     assert np.max(np.abs(X - abf41.x)) < 1e-9 * np.max(np.abs(abf41.delta_r))
 
 
@@ -108,7 +108,9 @@ def _constitutive_moment(res):
     sw = res.swimmer
     d = SwimmerDAE(sw, res.numerics)
     ref, L = d.ref, sw.L
-    X, th = res.x / L, res.theta
+    # the rod starts with the clamp's ghost node (fixed); res.x[0] is the clamp point
+    X = np.vstack([ref.x[:1], res.x[1:] / L])
+    th = res.theta
     xa, xb, xc = _cols(X[:-2]), _cols(X[1:-1]), _cols(X[2:])
     frames = (_cols(ref.tbar[:-1]), _cols(ref.ubar[:-1]), _cols(ref.tbar[1:]), _cols(ref.ubar[1:]))
     k1, k2, tau = bend_twist_strains(xa, xb, xc, th[:-1], th[1:], *frames)
@@ -123,6 +125,7 @@ def _constitutive_moment(res):
     lb = ref.lbar * L
     # kb = K1 m1 + K2 m2 with (K1, K2) = (-kappa2, kappa1) in Bergou's convention
     bend = (sw.EI / lb)[:, None] * (-(k2 - ref.kbar2)[:, None] * m1 + (k1 - ref.kbar1)[:, None] * m2)
+    # rod stencil i sits on reported point i: points 1 .. N-2
     return bend + (sw.GJ / lb * (tau - ref.taubar))[:, None] * t
 
 
