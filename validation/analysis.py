@@ -228,12 +228,12 @@ def crossing(P, err, thr):
     return float(P[-1]), "never"
 
 
-def fit_slope(P, err, e_max=0.3):
+def fit_slope(P, err, e_max=1.0, above=2.0):
     """Least-squares slope of log err vs log P on the rising branch.
 
     The branch: points from the P of the smallest error on, with ``err < e_max`` and at
-    least 3x the smallest error (so a resolution floor does not flatten the fit), the
-    minimum itself included when the next point is already 3x above it (needs 3 points). Returns ``(slope, P_lo, P_hi, n)``; slope NaN if
+    least ``above`` x the smallest error (so a resolution floor does not flatten the fit), the
+    minimum itself included when the next point is already that far above it (needs 3 points). Returns ``(slope, P_lo, P_hi, n)``; slope NaN if
     fewer than 3 points.
     """
     P = np.asarray(P, float)
@@ -250,7 +250,7 @@ def fit_slope(P, err, e_max=0.3):
         if e[j] >= e_max:
             break
         # above the floor: at least 3x the smallest error (the minimum itself for a pure power law)
-        sel[j] = e[j] >= 3.0 * e[i0] or j == i0 and (j + 1 < len(P) and e[j + 1] >= 3.0 * e[i0])
+        sel[j] = e[j] >= above * e[i0] or j == i0 and (j + 1 < len(P) and e[j + 1] >= above * e[i0])
     idx = np.flatnonzero(sel)
     if len(idx) < 3:
         return math.nan, (float(P[idx[0]]) if len(idx) else math.nan), (float(P[idx[-1]]) if len(idx) else math.nan), len(idx)

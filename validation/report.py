@@ -293,7 +293,7 @@ def _stiffness_section(rows, out: Path, lines: list, headline: list):
     lines.append("P_1%, P_10%: largest P (log-log interpolated) below which the error stays within 1% / 10% "
                  "going up from the smallest P; `floor` = already above at the smallest steady P "
                  "(discretisation or resolution floor); `>` = within at every steady P. Slope: least-squares "
-                 "log-log slope on the rising branch (from the error minimum to error 0.3). Sign / order: "
+                 "log-log slope on the rising branch (points from the error minimum on with error between 2x the minimum and 1). Sign / order: "
                  "smallest P where simulation/theory < 0, or outside [0.1, 10].\n")
     lines.append("| preset | alpha | quantity | steady n | P range | err at P_min | P_1% | chi_1% | P_10% | chi_10% | "
                  "slope (P range, n) | sign flips at P | order flips at P |")
@@ -325,9 +325,11 @@ def _stiffness_section(rows, out: Path, lines: list, headline: list):
     for (pre, q), ents in sorted(by.items()):
         def worst(tag):
             ks = [e for e in ents if e[f"kind_{tag}"] != "none"]
-            if any(e[f"kind_{tag}"] == "floor" for e in ks):
-                e = next(e for e in ks if e[f"kind_{tag}"] == "floor")
-                return "floor", "floor", e["alpha_deg"]
+            fl = [e for e in ks if e[f"kind_{tag}"] == "floor"]
+            if fl:
+                e = max(fl, key=lambda e: e["err_at_P_min"])
+                txt = f"none: err {_g(e['err_at_P_min'], '.2g')} already at P = {_g(e['P_min'], '.2g')}"
+                return txt, f"(chi {_g(e['P_min'] * e['chi_per_P'], '.2g')})", e["alpha_deg"]
             if not ks:
                 return "-", "-", None
             e = min(ks, key=lambda e: e[f"P_{tag}"])
@@ -652,7 +654,9 @@ def write_outputs(campaign, records: dict, out: str | Path, *, run_info: dict | 
         if headline:
             lines.append("## Regime of validity (headline)\n")
             lines.append("Per preset and quantity, over the swept angles the most restrictive one: the largest P "
-                         "(and chi) for which the simulation stays within 1% / 10% of the exact first-order theory.\n")
+                         "(and chi) for which the simulation stays within 1% / 10% of the exact first-order theory. "
+                         "`none: err e already at P` means the error at the smallest P that reached a steady state "
+                         "is above the threshold (see the resolution table for the discretisation part of it).\n")
             lines.extend(headline)
             lines.append("")
         lines.extend(body)
