@@ -220,3 +220,29 @@ def test_abf_45_stability_limit_default_nodes():
 def test_wall_time_budget_gives_incomplete():
     s = cont.sweep_torque(preset("abf"), Numerics(nodes=N, wall_time_max=1e-6), [0.5, 1.0], stability=False)
     assert s.status == "failed" and "wall_time_max" in s.message and s.points == []
+
+
+def test_ida_fallback_used_when_newton_fails(monkeypatch):
+    """Newton forced to fail from the predictors: the short IDA run from the previous state is used."""
+    import rodsim.solve as solve
+
+    real = solve.newton_steady
+    calls = {"n": 0}
+
+    def flaky(dae, y0, **kw):
+        calls["n"] += 1
+        r = real(dae, y0, **kw)
+        if calls["n"] == 2:  # the predictor of the second point (one previous state)
+            r.converged = False
+            r.message = "forced failure"
+        return r
+
+    monkeypatch.setattr(solve, "newton_steady", flaky)
+    s = cont.sweep_torque(preset("abf"), Numerics(nodes=21), [0.5, 0.6], stability=False, ida_relax=60.0,
+                          ida_steps=20000)
+    p = s.points[1]
+    assert p.status == "steady" and p.method == "ida+newton", p.message
+    assert "IDA" in p.message
+    # the IDA path reaches the same steady state as Newton
+    ref = cont.sweep_torque(preset("abf"), Numerics(nodes=21), [0.6], stability=False).points[0]
+    assert p.U == pytest.approx(ref.U, rel=1e-9)

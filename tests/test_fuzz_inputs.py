@@ -31,7 +31,7 @@ from hypothesis import strategies as st
 import rodsim.cli as cli
 import rodsim.solve
 import rodsim.theory
-from rodsim.params import ConfigError, Numerics, apply_settings, build_case, load_config
+from rodsim.params import ConfigError, Numerics, build_case, load_config
 from rodsim.result import Result
 
 COUNTS: collections.Counter = collections.Counter()
