@@ -102,6 +102,7 @@ class Swimmer:
         _positive("swimmer.turns", self.turns)
         if isinstance(self.handedness, bool) or self.handedness not in (1, -1):
             raise ConfigError("swimmer.handedness", self.handedness, "must be +1 (right) or -1 (left)")
+        object.__setattr__(self, "handedness", int(self.handedness))
         _positive("swimmer.filament_radius", self.filament_radius)
         if (self.youngs_modulus is None) == (self.bending_stiffness is None):
             raise ConfigError(
@@ -261,7 +262,7 @@ class Numerics:
     t_max: float | None = None
     wall_time_max: float = 60.0
     steady_tol: float = 1e-7
-    max_steps: int = 20000
+    max_steps: int = 500000
     newton_tol: float = 1e-12
     ramp_time: float = 0.0
 
@@ -374,7 +375,7 @@ def load_config(path: str | Path) -> dict:
         raise ConfigError("config", str(path), "must be UTF-8 text") from None
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
+    except (tomllib.TOMLDecodeError, ValueError) as e:  # ValueError: e.g. integers over 4300 digits
         raise ConfigError("config", str(path), f"is not valid TOML ({str(e).splitlines()[0]})") from None
     out: dict = {"swimmer": {}, "numerics": {}}
     for k, v in data.items():
@@ -415,6 +416,8 @@ def apply_settings(cfg: dict, settings: list[str]) -> dict:
             raise ConfigError("--set", s, "must be key=value")
         key, val = s.split("=", 1)
         key = key.strip()
+        if not key:
+            raise ConfigError("--set", s, "must be key=value with a non-empty key")
         value = _parse_value(val)
         if key == "preset":
             cfg["preset"] = value

@@ -13,8 +13,9 @@ time of a clamped-free rod (``(1.8751)^4 = 12.36``). The shape is steady when
 zero rates then polishes the state (:func:`newton_steady`); its change of U is
 reported as the cross-check. The run ends with status ``not_steady`` at
 ``t_max`` (default ``200 T_relax``), at ``wall_time_max`` or at ``max_steps``;
-``diverged`` when the state stops being finite or the shape leaves the
-small-rotation range of the reference frames; ``solver_failed`` with IDA's own
+``diverged`` when the state stops being finite, a callback fails, or an edge
+turns more than 170 deg from its reference direction (where the reference
+frames become singular); ``solver_failed`` with IDA's own
 message when IDA stops.
 """
 
@@ -120,6 +121,21 @@ def _make_ida(sun, resfn, jacfn, dae, numerics, rtol, atol, t_max):
     )
 
 
+MAX_EDGE_TURN = math.radians(170.0)
+
+
+def _max_edge_turn(dae: SwimmerDAE, y) -> float:
+    """Largest angle between an edge and its reference tangent.
+
+    The reference director is the parallel transport from the reference tangent,
+    singular when an edge points backwards (``1 + t . tbar -> 0``).
+    """
+    X = dae.unpack(y).X
+    e = np.diff(X, axis=0)
+    c = np.sum(e * dae.ref.tbar, axis=1) / np.linalg.norm(e, axis=1)
+    return float(np.arccos(np.clip(np.min(c), -1.0, 1.0)))
+
+
 def _shape_rate(dae: SwimmerDAE, y, yp, t_relax):
     q = y[dae.pos_idx]
     qd = yp[dae.pos_idx]
@@ -167,11 +183,20 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
     state = {"y": y.copy(), "yp": yp.copy(), "bad": None}
     deadline = t_start + numerics.wall_time_max
 
+    # The callbacks never raise: an exception inside them aborts IDA and, with the
+    # sparse solver, can crash at garbage collection (sundials-notes, pitfall 1).
+    # A failure is recorded, IDA is handed a harmless system, and the step loop
+    # ends the run after this step.
     def resfn(t, yy, yyp, res):
         if state["bad"] is not None:
             res[:] = 0.0
             return
-        r = dae.residual(yy, yyp, drive=ramp(t))
+        try:
+            r = dae.residual(yy, yyp, drive=ramp(t))
+        except Exception as e:  # noqa: BLE001 - reported as the run's status
+            state["bad"] = f"residual raised {type(e).__name__}: {e}"
+            res[:] = 0.0
+            return
         if not np.all(np.isfinite(r)):
             # IDA cannot be told to stop from a callback without risk; hand it a
             # harmless residual and end the run after this step
@@ -185,7 +210,13 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
             JJ[:] = 0.0
             JJ[dae.sparsity.indptr[1:] - 1] = 1.0  # keep the matrix non-singular
             return
-        Jy, Jyp = dae.jacobian_data(yy, yyp)
+        try:
+            Jy, Jyp = dae.jacobian_data(yy, yyp)
+        except Exception as e:  # noqa: BLE001 - reported as the run's status
+            state["bad"] = f"Jacobian raised {type(e).__name__}: {e}"
+            JJ[:] = 0.0
+            JJ[dae.sparsity.indptr[1:] - 1] = 1.0
+            return
         data = Jy + cj * Jyp
         if not np.all(np.isfinite(data)):
             state["bad"] = "Jacobian not finite"
@@ -234,6 +265,13 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
                 status, message = "diverged", f"state not finite at t = {t * sc.time:.4g} s"
                 break
             state["y"], state["yp"] = yy.copy(), yyp.copy()
+            turn = _max_edge_turn(dae, yy)
+            if turn > MAX_EDGE_TURN:
+                status, message = "diverged", (
+                    f"an edge turned {math.degrees(turn):.0f} deg from its reference direction at "
+                    f"t = {t * sc.time:.4g} s (the reference frames hold below {math.degrees(MAX_EDGE_TURN):.0f} deg)"
+                )
+                break
             rate = _shape_rate(dae, yy, yyp, t_relax)
             rates.append(rate)
             times.append(t)

@@ -243,8 +243,8 @@ def test_nan_in_newton_polish_is_not_steady(monkeypatch):
     _no_nan_json(res)
 
 
-def test_exception_in_residual_propagates(monkeypatch):
-    """Documented current behaviour: an exception raised by the residual leaves run() (no status)."""
+def test_exception_in_residual_becomes_a_status(monkeypatch):
+    """An exception raised by the residual ends the run with status 'diverged' and the exception named."""
     orig = SwimmerDAE.residual
     calls = {"n": 0}
 
@@ -255,8 +255,11 @@ def test_exception_in_residual_propagates(monkeypatch):
         return orig(self, y, yp, out=out, drive=drive)
 
     monkeypatch.setattr(SwimmerDAE, "residual", residual)
-    with deadline(30), pytest.raises(FloatingPointError):
-        run(preset("abf"), Numerics(nodes=N))
+    with deadline(30):
+        res = run(preset("abf"), Numerics(nodes=N))
+    assert res.status == "diverged"
+    assert "FloatingPointError" in res.message and "injected" in res.message
+    _no_nan_json(res)
 
 
 # --- CLI ---------------------------------------------------------------------------

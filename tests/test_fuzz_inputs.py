@@ -595,23 +595,19 @@ def test_sweep_torque_config_error_before_output(env, monkeypatch):
 # --- known bugs (reported; strict xfail so that a fix shows up) ------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="params: handedness = 1.0 passes validation but cli.summary_text "
-                   "formats it with :+d (ValueError traceback)")
 def test_float_handedness_does_not_crash(env):
     rc, out, err, *_ = env.invoke(["run", "--set", "handedness=1.0"])
     assert rc in (1, 2) and "Traceback" not in err
 
 
-@pytest.mark.xfail(strict=True, reason="params.load_config: tomllib raises ValueError (not TOMLDecodeError) "
-                   "for an integer of more than 4300 digits; it escapes as a traceback")
 def test_huge_toml_integer_rejected(env):
     env.rejected(["run", "--config", env.config(config_text("swimmer", "turns", "1" * 5000))], field="config")
 
 
 def test_empty_set_key_is_one_line(env):
-    """``--set =3``: rejected in one line, but the field printed is empty (reported)."""
+    """``--set =3``: rejected in one line naming ``--set``."""
     m = env.rejected(["run", "--set", "=3"])
-    assert m is not None and m.group("field") == ""
+    assert m is not None and m.group("field") == "--set"
 
 
 # --- real processes -----------------------------------------------------------------------------
