@@ -79,15 +79,23 @@ def cmd_campaign(args) -> int:
 
         store, code = Store(out), code_version()
         allrecs = store.scan()
+
+        def loose(inputs):
+            # the swimmer, the theory-only flag and the numerics that set the resolution; other
+            # numerics defaults (budgets) may have changed between rodsim versions
+            nu = inputs["numerics"]
+            return inputs_key({"swimmer": inputs["swimmer"], "theory_only": inputs.get("theory_only"),
+                               "numerics": {k: nu.get(k) for k in ("nodes", "rtol", "atol", "steady_tol")}})
+
         newest: dict = {}
         for rec in allrecs.values():
-            k = inputs_key(rec["inputs"])
-            if k not in newest or rec.get("finished_at", 0) > newest[k].get("finished_at", 0):
-                newest[k] = rec
+            for k in (inputs_key(rec["inputs"]), "~" + loose(rec["inputs"])):
+                if k not in newest or rec.get("finished_at", 0) > newest[k].get("finished_at", 0):
+                    newest[k] = rec
         recs = {}
         for c in camp.cases:
             c.key = case_key(c.inputs, code)
-            rec = allrecs.get(c.key) or newest.get(inputs_key(c.inputs))
+            rec = allrecs.get(c.key) or newest.get(inputs_key(c.inputs)) or newest.get("~" + loose(c.inputs))
             if rec is not None:
                 recs[c.key] = rec
         write_outputs(camp, recs, out, export=bool(getattr(args, "export_shapes", False)))

@@ -155,6 +155,33 @@ class Progress:
         self.stream.flush()
 
 
+def _on_sigterm_interrupt():
+    """SIGTERM stops the campaign like Ctrl-C (workers terminated, finished cases kept)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):  # pragma: no cover
+        return None
+
+
+def _restore_sigterm(old):
+    import signal
+
+    if old is not None:
+        try:
+            signal.signal(signal.SIGTERM, old)
+        except (ValueError, OSError):  # pragma: no cover
+            pass
+
+
 def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = None, scheduler: str | None = None,
                  progress: bool = True, stream=None) -> RunSummary:
     """Compute every case of ``campaign`` that ``out`` does not already hold."""
@@ -220,6 +247,7 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
 
     ex, n_slots, close = make_executor(workers, scheduler)
     futs = {}
+    old_term = _on_sigterm_interrupt()
     try:
         for c in todo:
             futs[ex.submit(compute_case, c.inputs, c.key, code)] = c
@@ -243,5 +271,6 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
             close(summ.interrupted)
         except Exception:  # pragma: no cover
             pass
+        _restore_sigterm(old_term)
     summ.wall_time_s = time.perf_counter() - t0
     return summ
