@@ -91,10 +91,12 @@ def cmd_run(args) -> int:
             raise ConfigError("--amplify", args.amplify, "allowed: a finite number > 0")
     res = run(swimmer, numerics, transient_samples=60 if args.transient else 0)
     res.theory = theory.summary(swimmer)
-    if args.export:
+    if args.export and res.x is None:
+        print(f"rodsim run: no shape to export ({res.status}: {res.message})", file=sys.stderr)
+    elif args.export:
         from .export import export_result
 
-        export_result(res, args.export, amplify=args.amplify, transient=args.transient)
+        export_result(res, args.export, amplify=args.amplify, transient=bool(args.transient and res.transient))
     if args.json:
         print(res.to_json())
     else:

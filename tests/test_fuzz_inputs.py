@@ -213,7 +213,8 @@ INVALID = {
     "swimmer.wavelength": st.one_of(nonpositive, nonfinite),
     "swimmer.turns": st.one_of(nonpositive, nonfinite),
     "swimmer.handedness": st.one_of(st.integers().filter(lambda v: v not in (1, -1)), st.just(0.5), nonfinite),
-    "swimmer.filament_radius": st.one_of(nonpositive, nonfinite, st.floats(min_value=1e-7, max_value=1e3)),
+    # r >= R0/2 is rejected; R0/2 <= Lam/(4 pi) = 3.98e-7 m for the abf wavelength at any alpha
+    "swimmer.filament_radius": st.one_of(nonpositive, nonfinite, st.floats(min_value=4e-7, max_value=1e3)),
     "swimmer.youngs_modulus": st.one_of(nonpositive, nonfinite),
     "swimmer.bending_stiffness": st.one_of(nonpositive, nonfinite),
     "swimmer.twist_stiffness": st.one_of(nonpositive, nonfinite),
