@@ -241,14 +241,15 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
     steps, rate, t = 0, math.inf, 0.0
     rates, times = [], []
     samples = []
-    sample_dt = t_max / max(transient_samples, 1) if transient_samples else math.inf
+    # transient samples log-spaced from 1e-3 to ~20 relaxation times (where the shape settles)
+    sample_growth = (2e4) ** (1.0 / max(transient_samples - 1, 1))
     next_sample = 0.0
     if not init.success:
         status, message = "solver_failed", f"IDA initialisation failed: {init.message}"
     else:
         if transient_samples:
             samples.append((0.0, y.copy()))
-            next_sample = sample_dt * 0.02
+            next_sample = 1e-3 * t_relax
         while True:
             out = solver.step(t_max, method="onestep", tstop=t_max)
             if state["bad"] is not None:
@@ -279,7 +280,7 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
                 on_step(t * sc.time, rate)
             if transient_samples and t >= next_sample:
                 samples.append((t, yy.copy()))
-                next_sample = max(next_sample * 1.6, t * 1.05)
+                next_sample = max(next_sample * sample_growth, t * 1.0001)
             if rate < numerics.steady_tol:
                 status, message = "steady", f"shape rate {rate:.3g} < {numerics.steady_tol:g} at t = {t * sc.time:.4g} s"
                 break
