@@ -347,7 +347,7 @@ def _stiffness_section(rows, out: Path, lines: list, headline: list):
                 bits.append(f"off by > 10x at P = {_g(e['P_order_flip'])}")
             if bits:
                 fails.append(f"alpha {e['alpha_deg']:g}: " + ", ".join(bits))
-        al = ", ".join(f"{x:g}" for x in sorted({a for a in (a1, a10) if a is not None}))
+        al = f"1%: {_g(a1, 'g')}; 10%: {_g(a10, 'g')}"
         hl.append(f"| {pre} | {_QLABEL[q]} | {p1} | {c1} | {p10} | {c10} | {al} | {'; '.join(fails) or '-'} |")
     headline.extend(hl)
     return tab
