@@ -155,6 +155,17 @@ class Progress:
         self.stream.flush()
 
 
+def _spread(i: int) -> float:
+    """Van der Corput (base 2) value of ``i``: 0, 1/2, 1/4, 3/4, 1/8, ..."""
+    v, denom = 0.0, 1.0
+    i += 1
+    while i:
+        denom *= 2.0
+        v += (i & 1) / denom
+        i >>= 1
+    return v
+
+
 def _on_sigterm_interrupt():
     """SIGTERM stops the campaign like Ctrl-C (workers terminated, finished cases kept)."""
     import signal
@@ -234,8 +245,11 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
         prog.update(failed_delta=int(bad), sim=not c.inputs["theory_only"])
 
     # the slow cases first (many nodes, small P), theory-only cases last
+    # within that, a van der Corput order over the campaign's own order, so that a partial run
+    # covers a sweep evenly (5, 45, 25, 65, ... deg rather than 5, 7.5, 10, ...)
+    rank = {id(c): _spread(i) for i, c in enumerate(todo)}
     todo.sort(key=lambda c: (bool(c.inputs["theory_only"]), -int(c.inputs["numerics"]["nodes"]),
-                             float(c.meta.get("P_target") or 0.0)))
+                             float(c.meta.get("P_target") or 0.0), rank[id(c)]))
     if workers == 0 and not scheduler:
         try:
             for c in todo:
