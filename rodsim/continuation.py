@@ -40,7 +40,6 @@ import csv
 import io
 import math
 import os
-import tempfile
 import time
 import warnings
 from dataclasses import dataclass, field, replace
@@ -48,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_write
 from .params import ConfigError, Numerics, Swimmer
 from .swimmer import SwimmerDAE
 
@@ -354,22 +354,13 @@ class Sweep:
 
 
 def _atomic_write(path: Path, writer) -> Path:
-    """Write through a temporary file in the same directory, then ``os.replace``."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "wb") as f:
+    """Write through ``writer(f)`` on a binary file object, atomically (:func:`rodsim.atomic.atomic_write`)."""
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
             writer(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    return path
+
+    return atomic_write(Path(path), write)
 
 
 def _figure(sw: Sweep, Figure):

@@ -66,16 +66,15 @@ from __future__ import annotations
 
 import math
 import os
-import secrets
 import sys
 from pathlib import Path
-from typing import Callable
 from xml.sax.saxutils import quoteattr
 
 import meshio
 import meshio.vtu
 import numpy as np
 
+from .atomic import TMP_PREFIX, atomic_write
 from .params import MODES, TRANSLATIONS, ConfigError
 from .result import STATUSES
 
@@ -97,7 +96,7 @@ PVD_FILE = "transient.pvd"
 TRANSIENT_DIR = "transient"
 SHAPE_CODES = {"reference": 0, "steady": 1, "first_order": 2, "closed_form": 3, "transient": 4, "head": 5}
 _FRAME_FMT = "shape_{:04d}.vtu"
-_TMP_PREFIX = ".rodsim-tmp-"
+_TMP_PREFIX = TMP_PREFIX
 
 
 # --------------------------------------------------------------------------
@@ -154,43 +153,7 @@ def check_target(directory, option: str = "--export") -> Path:
 # --------------------------------------------------------------------------
 # atomic writes
 # --------------------------------------------------------------------------
-def _fsync_dir(d: Path) -> None:
-    try:
-        fd = os.open(d, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def _atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
-    """Write ``path`` through ``write(tmp)`` on a temporary name, fsync, rename.
-
-    On any exception (KeyboardInterrupt included) the temporary file is
-    removed and the exception propagates; ``path`` is untouched.
-    """
-    path = Path(path)
-    tmp = path.with_name(f"{_TMP_PREFIX}{path.name}.{os.getpid()}.{secrets.token_hex(4)}")
-    try:
-        write(tmp)
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            tmp.unlink()
-        except FileNotFoundError:
-            pass
-        raise
-    _fsync_dir(path.parent)
-    return path
+_atomic_write = atomic_write
 
 
 def _field_data_xml(field_data: dict) -> str:

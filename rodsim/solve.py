@@ -295,7 +295,7 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
                     f"wall_time_max = {numerics.wall_time_max:g} s reached at t = {t * sc.time:.4g} s, shape rate {rate:.3g}"
                 )
                 break
-    y_last, yp_last = state["y"], state["yp"]
+    y_last = state["y"]
     nfev = dae.nres
     njev = dae.njac
     newton_info = {}
@@ -312,7 +312,7 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
             "message": nr.message,
         }
         if nr.converged and np.all(np.isfinite(nr.y)):
-            y_last, yp_last = nr.y, np.zeros_like(nr.y)
+            y_last = nr.y
         else:
             status, message = "not_steady", f"time stepping settled but the Newton polish failed: {nr.message}"
     res = _make_result(dae, swimmer, numerics, status, message, y_last, U0, w0)

@@ -30,7 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import hydro
-from .helix import centreline, discretise, frenet_frame
+from .helix import centreline, frenet_frame
 from .params import Numerics, Swimmer
 from .rod import energy as rod_energy
 from .scales import Scales

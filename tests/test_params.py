@@ -5,7 +5,7 @@ import math
 import pytest
 
 import rodsim
-from rodsim.params import ConfigError, Numerics, Swimmer, apply_settings, build_case, load_config, preset
+from rodsim.params import ConfigError, Numerics, apply_settings, build_case, load_config, preset
 
 
 def test_abf_preset_derived_quantities():

@@ -4,7 +4,6 @@ Tolerances follow measured behaviour: closed forms that are exact agree to round
 (~1e-13 relative with the default grid); convergence orders and R0/L scalings are
 asserted as measured slopes.
 """
-import math
 
 import numpy as np
 import pytest

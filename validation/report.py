@@ -16,7 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from . import analysis as an
-from .store import atomic_write_bytes, atomic_write_text, clean, folder_lock
+from rodsim.atomic import atomic_write
+
+from .store import atomic_write_bytes, atomic_write_text, folder_lock
 
 __all__ = ["write_outputs", "write_csv"]
 
@@ -474,7 +476,6 @@ def _sign(r):
 
 def _mirror_checks(rows, records, campaign):
     """Pairs left(+drive) with right(-drive) (exact mirror images) and left(+) with right(+) (same drive)."""
-    key_of = {c.key: c for c in campaign.cases}
     by = {}
     for r in rows:
         if r["theory_only"] or r["status"] != "steady":
@@ -604,11 +605,7 @@ def export_shapes(records: dict, out: Path) -> int:
         if meshio is not None:
             cells = [("line", np.column_stack([np.arange(len(s) - 1), np.arange(1, len(s))]))]
             mesh = meshio.Mesh(x, cells, point_data={"s": s, "delta_r": x - xr, "delta_r_first_order": fo})
-            tmp = d / f".{key}.vtu.tmp.vtu"
-            mesh.write(tmp)
-            import os
-
-            os.replace(tmp, d / f"{key}.vtu")
+            atomic_write(d / f"{key}.vtu", lambda tmp, m=mesh: m.write(tmp, file_format="vtu"))
         n += 1
     return n
 
