@@ -41,7 +41,6 @@ import io
 import math
 import os
 import time
-import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -569,51 +568,11 @@ def growth_rate(dae: SwimmerDAE, y, dense_max: int = 1600):
 
 def _ida_relax(dae: SwimmerDAE, y0, numerics: Numerics, t_span: float, deadline: float, max_steps: int):
     """Short IDA run from ``y0`` (non-dimensional ``t_span``); ``(y_end, settled, message)``."""
-    import sksundae as sun
-
     from . import solve as _solve
 
     t_relax = dae.zperp / (dae.EI * _solve.T_RELAX_FACTOR)
-    # the driver's tolerances (raised to the round-off floor of a stiff rod where it does that)
-    if hasattr(_solve, "effective_tolerances"):
-        rtol, atol_s = _solve.effective_tolerances(dae, numerics)
-    else:
-        rtol, atol_s = numerics.rtol, numerics.atol
     y, yp = dae.consistent_rates(np.array(y0, float))
-    bad = {"msg": None}
-
-    def resfn(t, yy, yyp, res):
-        if bad["msg"] is not None:
-            res[:] = 0.0
-            return
-        r = dae.residual(yy, yyp)
-        if not np.all(np.isfinite(r)):
-            bad["msg"] = "residual not finite"
-            res[:] = 0.0
-            return
-        res[:] = r
-
-    def jacfn(t, yy, yyp, res, cj, JJ):
-        if bad["msg"] is not None:
-            JJ[:] = 0.0
-            JJ[dae.sparsity.indptr[1:] - 1] = 1.0
-            return
-        Jy, Jyp = dae.jacobian_data(yy, yyp)
-        data = Jy + cj * Jyp
-        if not np.all(np.isfinite(data)):
-            bad["msg"] = "Jacobian not finite"
-            JJ[:] = 0.0
-            JJ[dae.sparsity.indptr[1:] - 1] = 1.0
-            return
-        JJ[:] = data
-
-    atol = np.full(dae.n, atol_s)
-    atol[dae.algebraic_idx] = 1e30  # as in solve.run: U, omega out of the error test
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        solver = sun.ida.IDA(resfn, jacfn=jacfn, linsolver="sparse", sparsity=dae.sparsity,
-                             algebraic_idx=dae.algebraic_idx, rtol=rtol, atol=atol,
-                             max_num_steps=max(int(max_steps), 10), max_step=t_span / 10.0)
+    solver, bad, _ = _solve.make_ida(dae, numerics, t_span, max_steps=max(int(max_steps), 10))
     init = solver.init_step(0.0, y, yp)
     if not init.success:
         return y, False, f"IDA initialisation failed: {init.message}"
@@ -621,8 +580,8 @@ def _ida_relax(dae: SwimmerDAE, y0, numerics: Numerics, t_span: float, deadline:
     last = y
     while True:
         out = solver.step(t_span, method="onestep", tstop=t_span)
-        if bad["msg"] is not None:
-            return last, False, f"IDA: {bad['msg']}"
+        if bad["bad"] is not None:
+            return last, False, f"IDA: {bad['bad']}"
         if not out.success:
             return last, False, f"IDA: {out.message}"
         steps += 1

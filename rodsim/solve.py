@@ -107,18 +107,80 @@ def effective_tolerances(dae: SwimmerDAE, numerics: Numerics) -> tuple[float, fl
     return rtol, atol
 
 
-def _make_ida(sun, resfn, jacfn, dae, numerics, rtol, atol, t_max):
-    return sun.ida.IDA(
-        resfn,
-        jacfn=jacfn,
-        linsolver="sparse",
-        sparsity=dae.sparsity,
-        algebraic_idx=dae.algebraic_idx,
-        rtol=rtol,
-        atol=atol,
-        max_num_steps=numerics.max_steps,
-        max_step=t_max / 10.0,
-    )
+def make_ida(dae: SwimmerDAE, numerics: Numerics, t_max: float, drive=None, max_steps: int | None = None):
+    """IDA on ``dae`` with guarded callbacks: ``(solver, guard, rtol)``.
+
+    The callbacks never raise: an exception inside them aborts IDA and, with the
+    sparse solver, can crash at garbage collection (sundials-notes, pitfall 1).
+    A failure (exception, non-finite residual or Jacobian) is written to
+    ``guard["bad"]``, IDA is handed a harmless system, and the caller's step
+    loop ends the run after that step. ``drive(t)`` scales the torque (the
+    switch-on ramp; default 1).
+
+    ``U`` and ``omega`` are left out of the local error test (IDASetSuppressAlg
+    in effect): they follow the stiff stretching of the clamped edge with a gain
+    of order EA/(zeta L), so their round-off alone would fail every error test
+    and collapse the step. They stay in the Newton system, and the final state
+    is polished by Newton anyway.
+    """
+    import sksundae as sun
+
+    guard = {"bad": None}
+
+    def resfn(t, yy, yyp, res):
+        if guard["bad"] is not None:
+            res[:] = 0.0
+            return
+        try:
+            r = dae.residual(yy, yyp, drive=1.0 if drive is None else drive(t))
+        except Exception as e:  # noqa: BLE001 - reported as the run's status
+            guard["bad"] = f"residual raised {type(e).__name__}: {e}"
+            res[:] = 0.0
+            return
+        if not np.all(np.isfinite(r)):
+            guard["bad"] = "residual not finite"
+            res[:] = 0.0
+            return
+        res[:] = r
+
+    def jacfn(t, yy, yyp, res, cj, JJ):
+        if guard["bad"] is not None:
+            JJ[:] = 0.0
+            JJ[dae.sparsity.indptr[1:] - 1] = 1.0  # keep the matrix non-singular
+            return
+        try:
+            Jy, Jyp = dae.jacobian_data(yy, yyp)
+        except Exception as e:  # noqa: BLE001 - reported as the run's status
+            guard["bad"] = f"Jacobian raised {type(e).__name__}: {e}"
+            JJ[:] = 0.0
+            JJ[dae.sparsity.indptr[1:] - 1] = 1.0
+            return
+        data = Jy + cj * Jyp
+        if not np.all(np.isfinite(data)):
+            guard["bad"] = "Jacobian not finite"
+            JJ[:] = 0.0
+            JJ[dae.sparsity.indptr[1:] - 1] = 1.0
+            return
+        JJ[:] = data
+
+    rtol, atol_s = effective_tolerances(dae, numerics)
+    atol = np.full(dae.n, atol_s)
+    atol[dae.algebraic_idx] = 1e30
+    with warnings.catch_warnings():
+        # sksundae notes that its own sparse FD Jacobian is unused: we pass jacfn
+        warnings.simplefilter("ignore", UserWarning)
+        solver = sun.ida.IDA(
+            resfn,
+            jacfn=jacfn,
+            linsolver="sparse",
+            sparsity=dae.sparsity,
+            algebraic_idx=dae.algebraic_idx,
+            rtol=rtol,
+            atol=atol,
+            max_num_steps=numerics.max_steps if max_steps is None else max_steps,
+            max_step=t_max / 10.0,
+        )
+    return solver, guard, rtol
 
 
 MAX_EDGE_TURN = math.radians(170.0)
@@ -162,7 +224,6 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
         ``status`` is ``steady`` only when the shape rate fell below
         ``steady_tol`` and the Newton polish converged.
     """
-    import sksundae as sun
 
     numerics = numerics or Numerics()
     t_start = time.perf_counter()
@@ -180,62 +241,9 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
     y0 = np.zeros(dae.n)
     y0[dae.iU], y0[dae.iW] = U0 * ramp(0.0), w0 * ramp(0.0)
     y, yp = dae.consistent_rates(y0, drive=ramp(0.0))
-    state = {"y": y.copy(), "yp": yp.copy(), "bad": None}
+    state = {"y": y.copy(), "yp": yp.copy()}
     deadline = t_start + numerics.wall_time_max
-
-    # The callbacks never raise: an exception inside them aborts IDA and, with the
-    # sparse solver, can crash at garbage collection (sundials-notes, pitfall 1).
-    # A failure is recorded, IDA is handed a harmless system, and the step loop
-    # ends the run after this step.
-    def resfn(t, yy, yyp, res):
-        if state["bad"] is not None:
-            res[:] = 0.0
-            return
-        try:
-            r = dae.residual(yy, yyp, drive=ramp(t))
-        except Exception as e:  # noqa: BLE001 - reported as the run's status
-            state["bad"] = f"residual raised {type(e).__name__}: {e}"
-            res[:] = 0.0
-            return
-        if not np.all(np.isfinite(r)):
-            # IDA cannot be told to stop from a callback without risk; hand it a
-            # harmless residual and end the run after this step
-            state["bad"] = "residual not finite"
-            res[:] = 0.0
-            return
-        res[:] = r
-
-    def jacfn(t, yy, yyp, res, cj, JJ):
-        if state["bad"] is not None:
-            JJ[:] = 0.0
-            JJ[dae.sparsity.indptr[1:] - 1] = 1.0  # keep the matrix non-singular
-            return
-        try:
-            Jy, Jyp = dae.jacobian_data(yy, yyp)
-        except Exception as e:  # noqa: BLE001 - reported as the run's status
-            state["bad"] = f"Jacobian raised {type(e).__name__}: {e}"
-            JJ[:] = 0.0
-            JJ[dae.sparsity.indptr[1:] - 1] = 1.0
-            return
-        data = Jy + cj * Jyp
-        if not np.all(np.isfinite(data)):
-            state["bad"] = "Jacobian not finite"
-            JJ[:] = 0.0
-            return
-        JJ[:] = data
-
-    # U and omega are left out of the local error test (IDASetSuppressAlg in
-    # effect): they follow the stiff stretching of the clamped edge with a gain
-    # of order EA/(zeta L), so their round-off alone would fail every error test
-    # and collapse the step. They stay in the Newton system, and the final
-    # state is polished by Newton anyway.
-    rtol, atol_s = effective_tolerances(dae, numerics)
-    atol = np.full(dae.n, atol_s)
-    atol[dae.algebraic_idx] = 1e30
-    with warnings.catch_warnings():
-        # sksundae notes that its own sparse FD Jacobian is unused: we pass jacfn
-        warnings.simplefilter("ignore", UserWarning)
-        solver = _make_ida(sun, resfn, jacfn, dae, numerics, rtol, atol, t_max)
+    solver, guard, rtol = make_ida(dae, numerics, t_max, drive=ramp)
     init = solver.init_step(0.0, y, yp)
     status, message = "not_steady", ""
     steps, rate, t = 0, math.inf, 0.0
@@ -252,8 +260,8 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
             next_sample = 1e-3 * t_relax
         while True:
             out = solver.step(t_max, method="onestep", tstop=t_max)
-            if state["bad"] is not None:
-                status, message = "diverged", f"{state['bad']} at t = {t * sc.time:.4g} s"
+            if guard["bad"] is not None:
+                status, message = "diverged", f"{guard['bad']} at t = {t * sc.time:.4g} s"
                 break
             if not out.success:
                 status, message = "solver_failed", f"IDA: {out.message} (t = {t * sc.time:.4g} s)"
