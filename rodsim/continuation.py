@@ -23,9 +23,9 @@ the sweep stops there with status ``lost``.
 
 Optionally (``stability=True``) the growth rate of the least stable mode of
 the steady state is computed from the DAE pencil ``(dF/dy) v = -lambda
-(dF/dyp) v``: a steady state with ``Re lambda > 0`` exists (Newton finds it) but
-is not reached by time stepping (the transient of :func:`rodsim.solve.run`
-never settles).
+(dF/dyp) v`` (:func:`rodsim.stability.growth_rate`, sparse shift-invert): a
+steady state with ``Re lambda > 0`` exists (Newton finds it) but is not
+reached by time stepping (:func:`rodsim.solve.run` reports it ``not_steady``).
 
 Each point carries the first-order prediction of :func:`rodsim.theory.summary`
 (``U_first_order = U0 + delta_U_first_order``, ``U0`` being the rigid
@@ -48,6 +48,7 @@ import numpy as np
 
 from .atomic import atomic_write
 from .params import ConfigError, Numerics, Swimmer
+from .stability import growth_rate
 from .swimmer import SwimmerDAE
 
 __all__ = [
@@ -531,39 +532,6 @@ def _predict(hist: list, P: float) -> _Phys | None:
         return None
     c = (P - b.P) / (b.P - a.P)
     return _Phys(P, b.dX + c * (b.dX - a.dX), b.th + c * (b.th - a.th), b.U + c * (b.U - a.U), b.w + c * (b.w - a.w))
-
-
-def growth_rate(dae: SwimmerDAE, y, dense_max: int = 1600):
-    """Rightmost eigenvalue ``lambda`` (non-dimensional) of the DAE linearised at ``y`` (rates zero).
-
-    Perturbations ``v exp(lambda t)`` of ``F(y, yp) = 0`` satisfy ``(dF/dy +
-    lambda dF/dyp) v = 0``; the algebraic rows give infinite eigenvalues, dropped.
-    Dense QZ for ``n <= dense_max``; beyond, sparse shift-invert around ``0``
-    and ``+-i omega`` (the frequencies of lab-fixed and co-rotating modes).
-    """
-    Jy, Jyp = dae.jacobian_data(y, np.zeros(dae.n))
-    A, B = dae.matrix(Jy), dae.matrix(Jyp)
-    if dae.n <= dense_max:
-        import scipy.linalg as sla
-
-        lam = sla.eigvals(A.toarray(), -B.toarray())
-        lam = lam[np.isfinite(lam)]
-    else:
-        from scipy.sparse.linalg import eigs
-
-        w = float(y[dae.iW])
-        lam = []
-        for sigma in (0.0, 1j * w, -1j * w):
-            try:
-                vals = eigs(A.astype(complex), k=8, M=(-B).astype(complex), sigma=sigma, which="LM",
-                            return_eigenvectors=False, tol=1e-8, maxiter=2000)
-                lam.extend(vals[np.isfinite(vals)])
-            except Exception:  # noqa: BLE001 - ARPACK may not converge; report what we have
-                continue
-        lam = np.array(lam)
-    if lam.size == 0:
-        return None
-    return complex(lam[np.argmax(lam.real)])
 
 
 def _ida_relax(dae: SwimmerDAE, y0, numerics: Numerics, t_span: float, deadline: float, max_steps: int):

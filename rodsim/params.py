@@ -257,14 +257,16 @@ class Numerics:
     """
 
     nodes: int | None = None
-    rtol: float = 1e-8
-    atol: float = 1e-10
+    rtol: float = 1e-4
+    atol: float = 1e-4
     t_max: float | None = None
     wall_time_max: float = 60.0
     steady_tol: float = 1e-7
     max_steps: int = 500000
     newton_tol: float = 1e-12
     ramp_time: float = 0.0
+    check_stability: bool = True
+    linear_solver: str = "banded"
 
     def __post_init__(self):
         if self.nodes is not None:
@@ -286,6 +288,11 @@ class Numerics:
         v = _finite("numerics.ramp_time", self.ramp_time)
         if not 0.0 <= v <= 10.0:
             raise ConfigError("numerics.ramp_time", v, "must be in [0, 10] (units of T_relax; 0: impulsive)")
+        if not isinstance(self.check_stability, bool):
+            raise ConfigError("numerics.check_stability", self.check_stability, "must be true or false")
+        object.__setattr__(self, "check_stability", bool(self.check_stability))
+        if self.linear_solver not in LINEAR_SOLVERS:
+            raise ConfigError("numerics.linear_solver", self.linear_solver, f"must be one of {', '.join(LINEAR_SOLVERS)}")
         v = _positive("numerics.newton_tol", self.newton_tol)
         if v >= 1e-3:
             raise ConfigError("numerics.newton_tol", v, "must be in (0, 1e-3)")
@@ -300,6 +307,7 @@ class Numerics:
         return d
 
 
+LINEAR_SOLVERS = ("banded", "sparse")
 MIN_NODES = 8
 MAX_NODES = 20000
 DEFAULT_NODES = 201

@@ -94,6 +94,7 @@ class Result:
     shape_rate: float = math.nan
     rtol_used: float = math.nan
     newton: dict = field(default_factory=dict)
+    stability: dict = field(default_factory=dict)
     history: dict = field(default_factory=dict)
     transient: list = field(default_factory=list)
     theory: dict | None = None
@@ -173,6 +174,7 @@ class Result:
             "torque_applied": self.torque_applied,
             "U_hat": self.swimmer.U_hat,
             "newton": self.newton,
+            "stability": self.stability,
             "swimmer": self.swimmer.to_dict(),
             "numerics": self.numerics.to_dict(),
         }

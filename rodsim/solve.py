@@ -166,21 +166,75 @@ def make_ida(dae: SwimmerDAE, numerics: Numerics, t_max: float, drive=None, max_
     rtol, atol_s = effective_tolerances(dae, numerics)
     atol = np.full(dae.n, atol_s)
     atol[dae.algebraic_idx] = 1e30
-    with warnings.catch_warnings():
-        # sksundae notes that its own sparse FD Jacobian is unused: we pass jacfn
-        warnings.simplefilter("ignore", UserWarning)
-        solver = sun.ida.IDA(
-            resfn,
-            jacfn=jacfn,
-            linsolver="sparse",
-            sparsity=dae.sparsity,
-            algebraic_idx=dae.algebraic_idx,
-            rtol=rtol,
-            atol=atol,
-            max_num_steps=numerics.max_steps if max_steps is None else max_steps,
-            max_step=t_max / 10.0,
-        )
+    common = dict(
+        algebraic_idx=dae.algebraic_idx,
+        rtol=rtol,
+        atol=atol,
+        max_num_steps=numerics.max_steps if max_steps is None else max_steps,
+        max_step=t_max / 10.0,
+    )
+    if numerics.linear_solver == "sparse":
+        with warnings.catch_warnings():
+            # sksundae notes that its own sparse FD Jacobian is unused: we pass jacfn
+            warnings.simplefilter("ignore", UserWarning)
+            solver = sun.ida.IDA(resfn, jacfn=jacfn, linsolver="sparse", sparsity=dae.sparsity, **common)
+    else:
+        precond, jactimes = _banded_callbacks(dae, guard)
+        solver = sun.ida.IDA(resfn, linsolver="gmres", krylov_dim=5, precond=precond, jactimes=jactimes, **common)
     return solver, guard, rtol
+
+
+def _banded_callbacks(dae: SwimmerDAE, guard: dict):
+    """Preconditioner and Jacobian-vector product for IDA's GMRES from :class:`rodsim.linalg.BorderedBanded`.
+
+    The preconditioner is the exact bordered-banded LU of ``dF/dy + cj dF/dyp``
+    at IDA's last setup, and ``J v`` uses the same ``dF/dy``, ``dF/dyp`` with
+    the current ``cj``: GMRES then converges in one iteration to the solve a
+    direct method would give (IDA's modified Newton with a stored Jacobian).
+    """
+    import sksundae as sun
+
+    from .linalg import BorderedBanded
+
+    bb = BorderedBanded(dae.sparsity)
+    store = {"Jy": None, "Jyp": None, "cj": 0.0, "ok": False}
+
+    def psetup(t, yy, yyp, res, cj):
+        if guard["bad"] is not None:
+            return
+        try:
+            Jy, Jyp = dae.jacobian_data(yy, yyp)
+        except Exception as e:  # noqa: BLE001 - reported as the run's status
+            guard["bad"] = f"Jacobian raised {type(e).__name__}: {e}"
+            return
+        data = Jy + cj * Jyp
+        if not np.all(np.isfinite(data)):
+            guard["bad"] = "Jacobian not finite"
+            return
+        store["Jy"], store["Jyp"] = dae.matrix(Jy).tocsr(), dae.matrix(Jyp).tocsr()
+        store["ok"] = bb.factor(data)
+        if not store["ok"]:
+            guard["bad"] = "singular Jacobian (banded LU)"
+
+    def psolve(t, yy, yyp, res, rvec, zvec, cj, delta):
+        if guard["bad"] is not None or not store["ok"]:
+            zvec[:] = rvec
+            return
+        z = bb.solve(np.asarray(rvec))
+        if not np.all(np.isfinite(z)):
+            guard["bad"] = "preconditioner solve not finite"
+            zvec[:] = rvec
+            return
+        zvec[:] = z
+
+    def jvsolve(t, yy, yyp, res, v, Jv, cj):
+        if guard["bad"] is not None or store["Jy"] is None:
+            Jv[:] = v
+            return
+        v = np.asarray(v)
+        Jv[:] = store["Jy"] @ v + cj * (store["Jyp"] @ v)
+
+    return sun.ida.IDAPrecond(psetup, psolve), sun.ida.IDAJacTimes(None, jvsolve)
 
 
 MAX_EDGE_TURN = math.radians(170.0)
@@ -323,6 +377,15 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
             y_last = nr.y
         else:
             status, message = "not_steady", f"time stepping settled but the Newton polish failed: {nr.message}"
+    stability = {}
+    if status == "steady" and numerics.check_stability:
+        stability = _stability(dae, y_last)
+        if stability.get("stable") is False:
+            status, message = "not_steady", (
+                f"Newton found a steady state, but it is linearly unstable (growth rate "
+                f"{stability['growth_rate']:.4g} 1/s at frequency {stability['growth_frequency']:.4g} rad/s in the "
+                f"co-moving frame): the transient does not settle on it (time stepping had: {message})"
+            )
     res = _make_result(dae, swimmer, numerics, status, message, y_last, U0, w0)
     res.t_final = t * sc.time
     res.steps = steps
@@ -330,6 +393,7 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
     res.njev = njev
     res.shape_rate = rate
     res.newton = newton_info
+    res.stability = stability
     res.rtol_used = rtol
     res.history = {"t": np.array(times) * sc.time, "rate": np.array(rates)}
     res.transient = [(ts * sc.time, dae_positions_SI(dae, ys)) for ts, ys in samples]
@@ -339,6 +403,35 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
     if status != "steady":
         _blank_if_not_finite(res)
     return res
+
+
+STABLE_MARGIN = 1e-9  # Re lambda below this fraction of |lambda| counts as decaying
+
+
+def _stability(dae: SwimmerDAE, y) -> dict:
+    """Rightmost eigenvalue of the steady state (:mod:`rodsim.stability`), in SI.
+
+    Needed because IDA's error control damps a weakly growing oscillation once
+    its steps are large: with loose tolerances it settles on steady states
+    beyond the loss of stability (measured: abf, 201 nodes, P = 4 and 20 at
+    rtol = atol = 1e-4), which the eigenvalue exposes.
+    """
+    from .stability import growth_rate
+
+    t0 = time.perf_counter()
+    try:
+        lam = growth_rate(dae, y)
+    except Exception as e:  # noqa: BLE001 - reported, not fatal: the state itself is fine
+        return {"stable": None, "message": f"stability not computed: {type(e).__name__}: {e}"}
+    if lam is None:
+        return {"stable": None, "message": "stability not computed: ARPACK did not converge"}
+    rate = dae.scales.rate
+    return {
+        "stable": bool(lam.real < STABLE_MARGIN * abs(lam)),
+        "growth_rate": lam.real * rate,
+        "growth_frequency": abs(lam.imag) * rate,
+        "wall_time_s": time.perf_counter() - t0,
+    }
 
 
 def dae_positions_SI(dae: SwimmerDAE, y) -> np.ndarray:

@@ -113,7 +113,8 @@ def test_t_max_too_short_is_not_steady_with_last_time():
 def test_wall_time_budget_is_not_steady_with_last_time():
     with deadline(60):
         t0 = time.perf_counter()
-        res = run(preset("abf"), Numerics(nodes=N, wall_time_max=0.05))
+        # tight tolerances: some 700 steps, well beyond 0.05 s
+        res = run(preset("abf"), Numerics(nodes=N, wall_time_max=0.05, rtol=1e-9, atol=1e-11))
         elapsed = time.perf_counter() - t0
     assert res.status == "not_steady"
     assert "wall_time_max" in res.message
@@ -126,7 +127,8 @@ def test_wall_time_budget_is_not_steady_with_last_time():
 @pytest.mark.parametrize("max_steps", [10, 57])
 def test_too_many_steps_is_not_steady(max_steps):
     with deadline(60):
-        res = run(preset("abf"), Numerics(nodes=N, max_steps=max_steps))
+        # tight tolerances: the run needs some 700 steps to settle
+        res = run(preset("abf"), Numerics(nodes=N, max_steps=max_steps, rtol=1e-9, atol=1e-11))
     assert res.status == "not_steady"
     assert f"max_steps = {max_steps}" in res.message
     assert res.steps == max_steps

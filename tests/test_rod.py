@@ -103,10 +103,33 @@ def test_uniform_twist_costs_twist_energy_only():
     assert E.energy(ref0, np.zeros_like(ref.x), th) == pytest.approx(expected, rel=1e-10)
 
 
-def test_vector_jet_gradient_equals_component_jet_gradient():
-    # the residual uses the vector-jet path, the Jacobian the component-wise one
+def test_jet_paths_agree():
+    # the two jet references: vector jets (gradient) and component jets (Hessian)
     ref = _rod(N=31)
     dX, th = _perturbed(ref, amp=3e-2, seed=5)
-    g_vec = E.gradient(ref, dX, th)
-    g_jet, _, _, _ = E.hessian_triplets(ref, dX, th)
+    g_vec = E.gradient_jet(ref, dX, th)
+    g_jet, _, _, _ = E.hessian_triplets_jet(ref, dX, th)
     assert np.max(np.abs(g_vec - g_jet)) < 1e-12 * np.max(np.abs(g_jet))
+
+
+@pytest.mark.parametrize("amp,seed", [(1e-6, 1), (3e-2, 2), (0.2, 3)])
+@pytest.mark.parametrize("h", [1, -1])
+def test_closed_form_gradient_and_complex_step_hessian_equal_the_jets(amp, seed, h):
+    # the fast path (rodsim.rod.analytic) against the jet reference, from a
+    # near-reference state to large deformations and twist. Both are exact, so
+    # they differ by round-off only: in the forces, eps_mach times the size of
+    # the bending terms EI kbar / lbar^2 (the strain differences cancel); in the
+    # Hessian, a few thousand eps_mach of its largest (stretching) entry.
+    # Measured: 2e-13 absolute (amp 1e-6) and 1.4e-12 relative (amp 0.2).
+    ref = _rod(N=27, h=h)
+    dX, th = _perturbed(ref, amp=amp, seed=seed)
+    N = ref.n_nodes
+    g_ref, r_ref, c_ref, v_ref = E.hessian_triplets_jet(ref, dX, th)
+    g, r, c, v = E.hessian_triplets(ref, dX, th)
+    floor = 1e3 * np.finfo(float).eps * ref.EI * np.max(np.abs(ref.kbar1) + np.abs(ref.kbar2)) / np.min(ref.lbar) ** 2
+    assert np.max(np.abs(E.gradient(ref, dX, th) - g_ref)) < 1e-12 * np.max(np.abs(g_ref)) + floor
+    assert np.max(np.abs(g - g_ref)) < 1e-12 * np.max(np.abs(g_ref)) + floor
+    n = 4 * N - 1
+    H = sp.coo_matrix((v, (r, c)), shape=(n, n)).toarray()
+    H_ref = sp.coo_matrix((v_ref, (r_ref, c_ref)), shape=(n, n)).toarray()
+    assert np.max(np.abs(H - H_ref)) < 1e4 * np.finfo(float).eps * np.max(np.abs(H_ref))

@@ -144,3 +144,21 @@ def test_steady_shape_satisfies_the_kirchhoff_moment_balance():
     order = np.log2(errs[0] / errs[1])
     assert order > 1.5, (errs, order)
     assert errs[1] < 0.06
+
+
+def test_banded_and_sparse_linear_solvers_give_the_same_steady_state(abf41):
+    # the default GMRES + exact bordered-banded preconditioner, and SUNDIALS'
+    # SuperLU_MT with the CSC Jacobian: the same Newton-polished state
+    r = run(rodsim.preset("abf"), Numerics(nodes=41, linear_solver="sparse"))
+    assert r.status == "steady" and abf41.numerics.linear_solver == "banded"
+    assert r.U == pytest.approx(abf41.U, rel=1e-11)
+    assert np.max(np.abs(r.x - abf41.x)) < 1e-9 * np.max(np.abs(abf41.delta_r))
+
+
+def test_loose_default_tolerances_do_not_change_the_steady_state(abf41):
+    # the transient is only the way there: tight and default tolerances give the
+    # same polished state (measured difference 1e-15 relative in U)
+    r = run(rodsim.preset("abf"), Numerics(nodes=41, rtol=1e-9, atol=1e-11))
+    assert r.status == "steady" and r.steps > 3 * abf41.steps
+    assert r.U == pytest.approx(abf41.U, rel=1e-11)
+    assert np.max(np.abs(r.x - abf41.x)) < 1e-9 * np.max(np.abs(abf41.delta_r))

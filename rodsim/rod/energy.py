@@ -21,7 +21,11 @@ Per interior node ``i`` (edges ``a = i-1``, ``b = i``)::
 and per edge ``E_j = EA (|e_j|/ebar_j - 1)^2 ebar_j / 2``. The natural
 ``kbar1, kbar2, taubar`` are those of the *discrete* reference helix,
 computed by the same code, so the reference carries no elastic force.
-Gradients and Hessians are exact (forward-mode :mod:`rodsim.rod.jet`).
+Gradients are closed-form and Hessians their complex-step Jacobians
+(:mod:`rodsim.rod.analytic`, the fast path); :func:`gradient_jet` and
+:func:`hessian_triplets_jet` derive both by forward-mode jets
+(:mod:`rodsim.rod.jet`) from the energy itself and are the reference the
+fast path is tested against.
 """
 
 from __future__ import annotations
@@ -30,10 +34,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import analytic as AN
 from . import jet as J
 from . import vjet as VJ
 
-__all__ = ["RodReference", "make_reference", "bend_twist_strains", "edge_strains", "energy", "gradient", "hessian_triplets"]
+__all__ = [
+    "RodReference", "make_reference", "bend_twist_strains", "edge_strains", "energy",
+    "gradient", "hessian_triplets", "gradient_jet", "hessian_triplets_jet",
+]
 
 
 @dataclass(frozen=True)
@@ -214,8 +222,59 @@ def energy(ref: RodReference, dX: np.ndarray, th: np.ndarray) -> float:
     return float(np.sum(eb.v) + np.sum(es.v))
 
 
+def _stencil_vars(dX, th):
+    bt = np.concatenate([dX[:-2], dX[1:-1], dX[2:], th[:-1, None], th[1:, None]], axis=1)
+    st = np.concatenate([dX[:-1], dX[1:]], axis=1)
+    return bt, st
+
+
 def gradient(ref: RodReference, dX: np.ndarray, th: np.ndarray) -> np.ndarray:
-    """``dE/d(x, theta)`` as a full vector ``[x_0, ..., x_{N-1}, theta_0, ...]`` of length ``4N - 1``."""
+    """``dE/d(x, theta)`` as a full vector ``[x_0, ..., x_{N-1}, theta_0, ...]`` of length ``4N - 1``.
+
+    Closed-form stencil gradients (:mod:`rodsim.rod.analytic`); :func:`gradient_jet`
+    is the jet reference they are tested against.
+    """
+    N = dX.shape[0]
+    bt, st = _index_maps(N)
+    vb, vs = _stencil_vars(dX, th)
+    g = np.bincount(bt.ravel(), weights=AN.bend_twist_grad(ref, vb).ravel(), minlength=4 * N - 1)
+    g += np.bincount(st.ravel(), weights=AN.stretch_grad(ref, vs).ravel(), minlength=4 * N - 1)
+    return g
+
+
+def hessian_triplets(ref: RodReference, dX: np.ndarray, th: np.ndarray):
+    """Gradient (full vector) and Hessian triplets ``(rows, cols, vals)`` in full indexing.
+
+    The Hessian is the complex-step Jacobian of the closed-form gradient
+    (exact to round-off); :func:`hessian_triplets_jet` is the jet reference.
+    The triplet order depends only on ``N``, so a fixed slot map can scatter
+    ``vals`` into a sparse matrix.
+    """
+    N = dX.shape[0]
+    bt, st = _index_maps(N)
+    vb, vs = _stencil_vars(dX, th)
+    gb, Hb = AN.complex_step_hessian(AN.bend_twist_grad, ref, vb)
+    gs, Hs = AN.complex_step_hessian(AN.stretch_grad, ref, vs)
+    g = np.bincount(bt.ravel(), weights=gb.ravel(), minlength=4 * N - 1)
+    g += np.bincount(st.ravel(), weights=gs.ravel(), minlength=4 * N - 1)
+    rows, cols = _triplet_index(N)
+    return g, rows, cols, np.concatenate([Hb.ravel(), Hs.ravel()])
+
+
+_TRIPLETS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _triplet_index(N: int):
+    if N not in _TRIPLETS:
+        bt, st = _index_maps(N)
+        rows = np.concatenate([np.repeat(bt, 11, axis=1).ravel(), np.repeat(st, 6, axis=1).ravel()])
+        cols = np.concatenate([np.tile(bt, (1, 11)).ravel(), np.tile(st, (1, 6)).ravel()])
+        _TRIPLETS[N] = (rows, cols)
+    return _TRIPLETS[N]
+
+
+def gradient_jet(ref: RodReference, dX: np.ndarray, th: np.ndarray) -> np.ndarray:
+    """The jet reference for :func:`gradient` (same energy, forward-mode derivatives)."""
     N = dX.shape[0]
     bt, st = _index_maps(N)
     eb = _bend_twist_energy_v(ref, dX, th)
@@ -225,12 +284,8 @@ def gradient(ref: RodReference, dX: np.ndarray, th: np.ndarray) -> np.ndarray:
     return g
 
 
-def hessian_triplets(ref: RodReference, dX: np.ndarray, th: np.ndarray):
-    """Gradient (full vector) and Hessian triplets ``(rows, cols, vals)`` in full indexing.
-
-    The triplet order depends only on ``N``, so a fixed slot map can scatter
-    ``vals`` into a sparse matrix.
-    """
+def hessian_triplets_jet(ref: RodReference, dX: np.ndarray, th: np.ndarray):
+    """The jet reference for :func:`hessian_triplets` (same triplet order)."""
     N = dX.shape[0]
     bt, st = _index_maps(N)
     eb = _bend_twist_energy(ref, dX, th, True)

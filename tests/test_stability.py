@@ -1,0 +1,56 @@
+"""Linear stability of the steady state: sparse shift-invert against dense QZ, and its use in run()."""
+
+import numpy as np
+import pytest
+
+import rodsim
+from rodsim.params import Numerics, with_
+from rodsim.solve import newton_steady, run
+from rodsim.stability import growth_rate
+from rodsim.swimmer import SwimmerDAE
+
+N = 41
+
+
+def _steady(P):
+    sw = rodsim.preset("abf", youngs_modulus=1e10 * rodsim.preset("abf").P / P)
+    d = SwimmerDAE(sw, Numerics(nodes=N))
+    y0 = np.zeros(d.n)
+    y0[d.iU], y0[d.iW] = d.rigid_kinematics()
+    nr = newton_steady(d, y0)
+    assert nr.converged
+    return sw, d, nr.y
+
+
+@pytest.mark.parametrize("P", [0.035, 3.0, 20.0])
+def test_sparse_rightmost_eigenvalue_equals_dense_qz(P):
+    # below, near and beyond the loss of stability (at 41 nodes near P = 5)
+    _, d, y = _steady(P)
+    lam_s = growth_rate(d, y, dense_max=0)
+    lam_d = growth_rate(d, y, dense_max=10**6)
+    assert lam_s.real == pytest.approx(lam_d.real, rel=1e-6, abs=1e-8 * abs(lam_d))
+    assert abs(lam_s.imag) == pytest.approx(abs(lam_d.imag), rel=1e-8)
+
+
+def test_stable_steady_state_is_reported_stable():
+    r = run(rodsim.preset("abf"), Numerics(nodes=N))
+    assert r.status == "steady"
+    assert r.stability["stable"] is True and r.stability["growth_rate"] < 0
+    assert r.to_dict()["stability"]["stable"] is True
+
+
+def test_unstable_steady_state_is_not_steady():
+    # beyond the Hopf point: loose-tolerance IDA damps the growing oscillation
+    # numerically and settles, Newton polishes, the eigenvalue exposes it
+    sw, d, y = _steady(20.0)
+    lam = growth_rate(d, y, dense_max=10**6)
+    assert lam.real > 0
+    r = run(sw, Numerics(nodes=N, wall_time_max=30))
+    assert r.status == "not_steady" and r.stability["stable"] is False
+    assert "linearly unstable" in r.message
+    assert r.stability["growth_rate"] == pytest.approx(lam.real * d.scales.rate, rel=1e-6)
+
+
+def test_stability_check_can_be_switched_off():
+    r = run(rodsim.preset("abf"), Numerics(nodes=N, check_stability=False))
+    assert r.status == "steady" and r.stability == {}
