@@ -20,7 +20,15 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"rodsim: error: {message}\n")
 
 
-def _case_from_args(args):
+def _case_from_args(args, transient=False):
+    """``(Swimmer, Numerics)`` from the case options.
+
+    ``transient``: the transient itself is an output (``--transient``), so unless
+    the user chose ``numerics.rtol`` / ``atol`` they are tightened from the
+    steady-state defaults to :data:`rodsim.params.TRANSIENT_TOLERANCES`.
+    """
+    from .params import TRANSIENT_TOLERANCES
+
     cfg = {"preset": None, "swimmer": {}, "numerics": {}}
     if args.config:
         cfg = load_config(args.config)
@@ -34,6 +42,9 @@ def _case_from_args(args):
     if args.nodes is not None:
         settings.append(f"numerics.nodes={args.nodes}")
     cfg = apply_settings(cfg, settings)
+    if transient and not ({"rtol", "atol"} & set(cfg.get("numerics") or {})):
+        cfg.setdefault("numerics", {})
+        cfg["numerics"]["rtol"], cfg["numerics"]["atol"] = TRANSIENT_TOLERANCES
     return build_case(cfg)
 
 
@@ -75,6 +86,12 @@ def summary_text(res) -> str:
         lines.insert(7, f"  {'omega_head':12s}{_fmt(res.omega_head):>16s}")
     if res.newton:
         lines.append(f"  Newton      |U_ida - U_newton|/U = {res.newton['U_rel_diff']:.2e} ({res.newton['message']})")
+    st = res.stability or {}
+    if st.get("stable") is not None:
+        lines.append(f"  stability   {'stable' if st['stable'] else 'UNSTABLE'}: rightmost eigenvalue "
+                     f"{st['growth_rate']:.4g} 1/s, frequency {st['growth_frequency']:.4g} rad/s")
+    elif st.get("message"):
+        lines.append(f"  stability   {st['message']}")
     return "\n".join(lines)
 
 
@@ -82,7 +99,7 @@ def cmd_run(args) -> int:
     from . import theory
     from .solve import run
 
-    swimmer, numerics = _case_from_args(args)
+    swimmer, numerics = _case_from_args(args, transient=bool(args.transient))
     if args.export:
         from .export import check_target
 

@@ -515,7 +515,7 @@ def cli_register(subparsers):
         from . import theory
         from .solve import run
 
-        swimmer, numerics = cli._case_from_args(args)
+        swimmer, numerics = cli._case_from_args(args, transient=bool(args.transient))
         check_target(args.out, "--out")
         amp = args.amplify
         if not math.isfinite(amp) or amp <= 0.0:

@@ -254,11 +254,23 @@ class Numerics:
     multiple of the slowest bending relaxation time). ``steady_tol``: the
     shape is stationary when ``max|x_dot| * T_relax / max|x - x_ref| <
     steady_tol``.
+
+    ``rtol``, ``atol``: IDA's tolerances on the unknowns scaled by ``P L``
+    (``atol = None``: equal to ``rtol``). The defaults (1e-4) are chosen for the
+    steady state, which Newton polishes to ``newton_tol`` whatever the
+    transient's accuracy (the polished U agrees with an rtol = 1e-9 run to
+    1e-15). Loose steps damp slow oscillations numerically, which is why a
+    steady state also passes the linear stability check (``check_stability``,
+    :mod:`rodsim.stability`). Tight tolerances (1e-8, 1e-10) follow the
+    physical transient, at 5-100x the cost (``--transient`` uses them).
+    ``linear_solver``: ``banded`` (GMRES with the exact bordered-banded LU of
+    :mod:`rodsim.linalg` as preconditioner) or ``sparse`` (SUNDIALS'
+    SuperLU_MT, which aborts the process on fill-in at several hundred nodes).
     """
 
     nodes: int | None = None
     rtol: float = 1e-4
-    atol: float = 1e-4
+    atol: float | None = None
     t_max: float | None = None
     wall_time_max: float = 60.0
     steady_tol: float = 1e-7
@@ -273,6 +285,8 @@ class Numerics:
             _integer("numerics.nodes", self.nodes, MIN_NODES, MAX_NODES)
             object.__setattr__(self, "nodes", int(self.nodes))
         for name in ("rtol", "atol"):
+            if name == "atol" and self.atol is None:
+                continue
             v = _positive(f"numerics.{name}", getattr(self, name))
             if v >= 1e-2:
                 raise ConfigError(f"numerics.{name}", v, "must be in (0, 1e-2)")
@@ -301,13 +315,22 @@ class Numerics:
     def n_nodes(self) -> int:
         return DEFAULT_NODES if self.nodes is None else self.nodes
 
+    @property
+    def atol_value(self) -> float:
+        """IDA's absolute tolerance on the scaled unknowns: ``atol``, or ``rtol`` when not given."""
+        return self.rtol if self.atol is None else self.atol
+
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["nodes"] = self.n_nodes
+        d["atol"] = self.atol_value
         return d
 
 
 LINEAR_SOLVERS = ("banded", "sparse")
+# (rtol, atol) when the transient itself is the output (``--transient``): the
+# steady-state defaults let IDA's error control damp the transient
+TRANSIENT_TOLERANCES = (1e-8, 1e-10)
 MIN_NODES = 8
 MAX_NODES = 20000
 DEFAULT_NODES = 201

@@ -103,7 +103,7 @@ def effective_tolerances(dae: SwimmerDAE, numerics: Numerics) -> tuple[float, fl
     h = 1.0 / (dae.N - 1.5)
     floor = ROUNDOFF_MARGIN * np.finfo(float).eps / (dae.eps * h)
     rtol = max(numerics.rtol, floor)
-    atol = numerics.atol * rtol / numerics.rtol
+    atol = numerics.atol_value * rtol / numerics.rtol
     return rtol, atol
 
 

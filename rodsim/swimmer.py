@@ -114,6 +114,7 @@ class SwimmerDAE:
         full2free[6 : 3 * N] = self.pos_idx.ravel()
         full2free[3 * N + 1 :] = self.th_idx
         self._full2free = full2free
+        self._maps = None
         self._build_pattern()
         self.nres = 0
         self.njac = 0
@@ -193,8 +194,11 @@ class SwimmerDAE:
         erate = np.array([False] * 6 + [True, False])
         return (ncols, nscale, nrate), (ecols, escale, erate)
 
-    def _entries(self, y, yp):
-        """Jacobian entries ``(rows, cols, vals, is_rate)`` in a fixed order (``-1``: clamped, dropped)."""
+    def _entries(self, y, yp, values_only=False):
+        """Jacobian entries ``(rows, cols, vals, is_rate)`` in a fixed order (``-1``: clamped, dropped).
+
+        ``values_only``: return ``vals`` alone (the order is that of the full call).
+        """
         N, f2f = self.N, self._full2free
         X, dX, th, U, w, Xd, thd = self.unpack(y, yp)
         # elastic: rows/cols in full indexing; -Hessian, columns scaled by eps
@@ -204,7 +208,9 @@ class SwimmerDAE:
         vals = [-self.eps * ev]
         rate = [np.zeros(len(ev), dtype=bool)]
         # drag: first-order jets over the local variables of each node / edge stencil
-        (ncols, nscale, nrate), (ecols, escale, erate) = self._stencil_maps()
+        if self._maps is None:
+            self._maps = self._stencil_maps()
+        (ncols, nscale, nrate), (ecols, escale, erate) = self._maps
         xm, xc, xp, v, Uj, wj = hydro.seed_nodes(X, Xd, U, w)
         wt_m, wt_p, wl_m, wl_p, emask = self.weights
         F, Fz, Tzn = hydro.node_loads(xm, xc, xp, v, Uj, wj, wt_m, wt_p, wl_m, wl_p, self.zperp, self.rho)
@@ -221,10 +227,11 @@ class SwimmerDAE:
         for outs, cmap, scale, is_rate in ((node_out, ncols, nscale, nrate), (edge_out, ecols, escale, erate)):
             k = len(scale)
             for r, gmat in outs:
-                rows.append(np.repeat(r, k))
-                cols.append(cmap.ravel())
                 vals.append((gmat * scale).ravel())
-                rate.append(np.tile(is_rate, len(r)))
+                if not values_only:
+                    rows.append(np.repeat(r, k))
+                    cols.append(cmap.ravel())
+                    rate.append(np.tile(is_rate, len(r)))
         # head and prescribed rows
         dU = 1.0 if self.held else -6.0 * math.pi * self.a
         if self.mode == "magnetic":
@@ -233,9 +240,11 @@ class SwimmerDAE:
             dW = 0.0
         else:
             dW = 1.0
+        vals.append(np.array([dU, dW]))
+        if values_only:
+            return np.concatenate(vals)
         rows.append(np.array([self.iU, self.iW]))
         cols.append(np.array([self.iU, self.iW]))
-        vals.append(np.array([dU, dW]))
         rate.append(np.zeros(2, dtype=bool))
         return np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), np.concatenate(rate)
 
@@ -264,8 +273,7 @@ class SwimmerDAE:
     def jacobian_data(self, y, yp):
         """``(dF/dy, dF/dyp)`` as CSC data arrays on :attr:`sparsity`."""
         self.njac += 1
-        _, _, vals, _ = self._entries(y, yp)
-        vals = vals[self._keep]
+        vals = self._entries(y, yp, values_only=True)[self._keep]
         r = self._rate
         Jy = np.bincount(self._slot_y, weights=vals[~r], minlength=self.nnz)
         Jyp = np.bincount(self._slot_yp, weights=vals[r], minlength=self.nnz)

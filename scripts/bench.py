@@ -7,7 +7,13 @@ time of the direct Newton solve started from the rigid helix; then the ratio
 time stepping / direct solve and the growth exponent of each cost between the
 second and the last node count.
 
-    python scripts/bench.py [--nodes 50 100 200 400 800] [--repeat 3] [--rtol 1e-8]
+    python scripts/bench.py [--nodes 50 100 200 400 800] [--repeat 5] [--rtol R --atol A]
+                            [--linear-solver banded|sparse] [--fig6]
+
+Tolerances default to :class:`rodsim.params.Numerics`' defaults. ``--fig6``
+also times the ``fig6`` campaign (33 angles) with 2 worker processes, into a
+temporary folder. The IDA wall time includes the Newton polish and the
+stability eigenvalue (reported separately in the last columns).
 """
 
 from __future__ import annotations
@@ -59,18 +65,22 @@ def direct_newton(sw, nu):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--nodes", type=int, nargs="+", default=[50, 100, 200, 400, 800])
-    ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--rtol", type=float, default=1e-8)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--rtol", type=float, default=Numerics().rtol)
+    ap.add_argument("--atol", type=float, default=None, help="default: equal to rtol")
+    ap.add_argument("--linear-solver", default=Numerics().linear_solver, choices=["banded", "sparse"])
+    ap.add_argument("--fig6", action="store_true", help="also time the fig6 campaign with 2 workers")
     a = ap.parse_args()
     sw = rodsim.preset("abf")
-    print(f"rodsim {rodsim.__version__}: abf, alpha = 45 deg, rtol = {a.rtol:g}; {os.cpu_count()} cores; "
-          f"median of {a.repeat}")
+    print(f"rodsim {rodsim.__version__}: abf, alpha = 45 deg, rtol = {a.rtol:g}, atol = {Numerics(rtol=a.rtol, atol=a.atol).atol_value:g}, "
+          f"linear solver {a.linear_solver}; {os.cpu_count()} cores; median of {a.repeat}")
     hdr = f"{'N':>5} {'IDA [s]':>9} {'steps':>6} {'nfev':>6} {'njev':>5} {'res [ms]':>9} {'jac [ms]':>9} " \
-          f"{'Newton [s]':>10} {'IDA/Newton':>10} {'|dU_ida-dU_newton|/|dU|':>24}"
+          f"{'Newton [s]':>10} {'IDA/Newton':>10} {'|dU_ida-dU_newton|/|dU|':>24} {'stab [ms]':>9}"
     print(hdr)
     rows = []
+    run(sw, Numerics(nodes=a.nodes[0], rtol=a.rtol, atol=a.atol))  # warm-up: imports, first calls
     for N in a.nodes:
-        nu = Numerics(nodes=N, rtol=a.rtol, atol=a.rtol * 1e-2)
+        nu = Numerics(nodes=N, rtol=a.rtol, atol=a.atol, linear_solver=a.linear_solver)
         res = [run(sw, nu) for _ in range(a.repeat)]
         t_ida = statistics.median(r.wall_time_s for r in res)
         r = res[0]
@@ -87,13 +97,26 @@ def main():
         t_new = statistics.median(t_new)
         dU_new = nr.y[dd.iU] * dd.scales.speed - r.U0
         rows.append((N, t_ida, r.steps, r.nfev, r.njev, t_res, t_jac, t_new))
+        t_stab = statistics.median(x.stability.get("wall_time_s", float("nan")) for x in res)
         print(f"{N:5d} {t_ida:9.3f} {r.steps:6d} {r.nfev:6d} {r.njev:5d} {t_res * 1e3:9.3f} {t_jac * 1e3:9.3f} "
-              f"{t_new:10.3f} {t_ida / t_new:10.1f} {abs(r.delta_U - dU_new) / abs(r.delta_U):24.2e}")
+              f"{t_new:10.3f} {t_ida / t_new:10.1f} {abs(r.delta_U - dU_new) / abs(r.delta_U):24.2e} "
+              f"{t_stab * 1e3:9.1f}", flush=True)
     if len(rows) >= 3:
         (n1, *c1), (n2, *c2) = rows[1], rows[-1]
         names = ["IDA", "steps", "nfev", "njev", "residual", "jacobian", "Newton"]
         ex = [np.log(b / a_) / np.log(n2 / n1) for a_, b in zip(c1, c2)]
         print(f"growth exponents N = {n1} -> {n2}: " + ", ".join(f"{k} {e:.2f}" for k, e in zip(names, ex)))
+    if a.fig6:
+        import subprocess
+        import sys
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            p = subprocess.run([sys.executable, "-c", "import sys, rodsim.cli; sys.exit(rodsim.cli.main())", "campaign", "fig6", "--workers", "2", "--out",
+                                os.path.join(tmp, "fig6"), "--quiet"], capture_output=True, text=True)
+            dt = time.perf_counter() - t0
+        print(f"fig6 campaign (33 angles, 2 workers): {dt:.1f} s, exit status {p.returncode}")
 
 
 if __name__ == "__main__":

@@ -76,3 +76,20 @@ def test_export_directory_is_checked_before_running(tmp_path, capsys):
     f.write_text("x")
     assert main(["run", "--export", str(f)] + FAST) == 2
     assert "--export" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("extra,rtol,atol", [
+    ([], 1e-8, 1e-10),  # the transient is an output: tightened
+    (["--set", "numerics.rtol=1e-6"], 1e-6, 1e-6),  # the user's choice stands (atol follows rtol)
+])
+def test_transient_export_tightens_default_tolerances(tmp_path, capsys, extra, rtol, atol):
+    rc = main(["run", "--json", "--export", str(tmp_path / "out"), "--transient"] + FAST + extra)
+    d = json.loads(capsys.readouterr().out)
+    assert rc == 0 and d["status"] == "steady"
+    assert (d["numerics"]["rtol"], d["numerics"]["atol"]) == (rtol, atol)
+
+
+def test_default_run_reports_stability(capsys):
+    assert main(["run"] + FAST) == 0
+    out = capsys.readouterr().out
+    assert "stability   stable: rightmost eigenvalue" in out
