@@ -48,7 +48,9 @@ def _shift_invert(A, B, sigma, k):
     lu = splu(K)
     Bt = B.astype(dtype)
     op = LinearOperator(A.shape, matvec=lambda v: -lu.solve(Bt @ v), dtype=dtype)
-    mu = eigs(op, k=k, which="LM", return_eigenvectors=False, tol=1e-10, maxiter=5000)
+    # a fixed start vector: ARPACK's random one makes the last digits differ run to run
+    v0 = np.random.default_rng(0).standard_normal(A.shape[0]).astype(dtype)
+    mu = eigs(op, k=k, which="LM", return_eigenvectors=False, tol=1e-10, maxiter=5000, v0=v0)
     mu = mu[np.abs(mu) > 1e-12 * np.max(np.abs(mu))]
     return sigma + 1.0 / mu
 

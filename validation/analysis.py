@@ -51,7 +51,8 @@ COLUMNS = (["campaign", "group", "role", "preset", "key", "theory_only"] + _SW_C
               "err_delta_U_corrected_vs_first_order", "err_end_transverse_closed_vs_first_order", "err_delta_omega",
               "err_delta_z_L", "err_delta_z_L_closed", "err_delta_z_L_closed_vs_first_order", "err_end_transverse",
               "err_shape"]
-           + _STAT_COLS + ["newton_U_rel_diff", "code_version", "source_hash"])
+           + _STAT_COLS + ["newton_U_rel_diff", "stable", "growth_rate", "growth_frequency", "code_version",
+                           "source_hash"])
 
 
 def for_analysis(rows, name):
@@ -135,6 +136,10 @@ def build_rows(campaign, records: dict) -> list[dict]:
         for k in _STAT_COLS:
             r[k] = _num(res.get(k))
         r["newton_U_rel_diff"] = _num((res.get("newton") or {}).get("U_rel_diff"))
+        stab = res.get("stability") or {}
+        r["stable"] = stab.get("stable")
+        r["growth_rate"] = _num(stab.get("growth_rate"))
+        r["growth_frequency"] = _num(stab.get("growth_frequency"))
         r["code_version"] = rec["code"].get("rodsim")
         r["source_hash"] = rec["code"].get("source_hash")
         for k, v in c.meta.items():
