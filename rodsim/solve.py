@@ -9,7 +9,11 @@ it measures the co-moving shape rate
 
 ``T_relax = zeta_perp L^4 / (12.36 EI)`` being the slowest bending relaxation
 time of a clamped-free rod (``(1.8751)^4 = 12.36``). The shape is steady when
-``rate < numerics.steady_tol``. Newton's method on the same residual with
+``rate < numerics.steady_tol``, or when (checked every 40 steps after 20
+relaxation times) Newton from the current state converges to a steady state
+less than 1e-3 of the deformation away (:func:`_near_steady`: the rate test
+alone can be held up by IDA's noise at loose tolerances); in both cases the
+steady state must also be linearly stable (``numerics.check_stability``). Newton's method on the same residual with
 zero rates then polishes the state (:func:`newton_steady`); its change of U is
 reported as the cross-check. The run ends with status ``not_steady`` at
 ``t_max`` (default ``200 T_relax``), at ``wall_time_max`` or at ``max_steps``;
@@ -107,8 +111,11 @@ def effective_tolerances(dae: SwimmerDAE, numerics: Numerics) -> tuple[float, fl
     return rtol, atol
 
 
-def make_ida(dae: SwimmerDAE, numerics: Numerics, t_max: float, drive=None, max_steps: int | None = None):
+def make_ida(dae: SwimmerDAE, numerics: Numerics, t_max: float, drive=None, max_steps: int | None = None,
+             atol_abs: float | None = None):
     """IDA on ``dae`` with guarded callbacks: ``(solver, guard, rtol)``.
+
+    ``atol_abs`` overrides the absolute tolerance on the shape unknowns.
 
     The callbacks never raise: an exception inside them aborts IDA and, with the
     sparse solver, can crash at garbage collection (sundials-notes, pitfall 1).
@@ -164,6 +171,8 @@ def make_ida(dae: SwimmerDAE, numerics: Numerics, t_max: float, drive=None, max_
         JJ[:] = data
 
     rtol, atol_s = effective_tolerances(dae, numerics)
+    if atol_abs is not None:
+        atol_s = atol_abs
     atol = np.full(dae.n, atol_s)
     atol[dae.algebraic_idx] = 1e30
     common = dict(
@@ -298,9 +307,11 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
     state = {"y": y.copy(), "yp": yp.copy()}
     deadline = t_start + numerics.wall_time_max
     solver, guard, rtol = make_ida(dae, numerics, t_max, drive=ramp)
+    atol_now = effective_tolerances(dae, numerics)[1]
     init = solver.init_step(0.0, y, yp)
     status, message = "not_steady", ""
     steps, rate, t = 0, math.inf, 0.0
+    last_near_check, nr_near, retightened = 0, None, False
     rates, times = [], []
     samples = []
     # transient samples log-spaced from 1e-3 to ~20 relaxation times (where the shape settles)
@@ -346,6 +357,28 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
             if rate < numerics.steady_tol:
                 status, message = "steady", f"shape rate {rate:.3g} < {numerics.steady_tol:g} at t = {t * sc.time:.4g} s"
                 break
+            if t > NEAR_CHECK_AFTER * t_relax and steps - last_near_check >= NEAR_CHECK_EVERY:
+                last_near_check = steps
+                nr_c, dist, q_scale = _near_steady(dae, yy, numerics)
+                if nr_c is not None and dist <= NEAR_DISTANCE:
+                    nr_near = nr_c
+                    status, message = "steady", (
+                        f"IDA state within {dist:.2g} (relative) of the Newton steady state at t = {t * sc.time:.4g} s "
+                        f"(shape rate {rate:.3g}: the transient had decayed below IDA's noise)"
+                    )
+                    break
+                if nr_c is not None and not retightened and atol_now > rtol * q_scale:
+                    # atol (default: rtol) turned out loose against the size of the deformation,
+                    # and IDA's noise floor with it: go on from here with atol = rtol max|q*|
+                    retightened = True
+                    atol_now = rtol * q_scale
+                    y_c, yp_c = dae.consistent_rates(yy, drive=ramp(t))
+                    solver, guard, rtol = make_ida(dae, numerics, t_max, drive=ramp, atol_abs=atol_now,
+                                                   max_steps=max(numerics.max_steps - steps, 10))
+                    init = solver.init_step(t, y_c, yp_c)
+                    if not init.success:
+                        status, message = "solver_failed", f"IDA re-initialisation failed: {init.message}"
+                        break
             if t >= t_max * (1 - 1e-12):
                 status, message = "not_steady", f"t_max = {t_max * sc.time:.4g} s reached with shape rate {rate:.3g}"
                 break
@@ -363,7 +396,7 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
     newton_info = {}
     if status == "steady":
         U_ida = y_last[dae.iU]
-        nr = newton_steady(dae, y_last, tol=numerics.newton_tol)
+        nr = nr_near if nr_near is not None else newton_steady(dae, y_last, tol=numerics.newton_tol)
         newton_info = {
             "converged": nr.converged,
             "iterations": nr.iterations,
@@ -403,6 +436,34 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
     if status != "steady":
         _blank_if_not_finite(res)
     return res
+
+
+NEAR_CHECK_AFTER = 20.0  # relaxation times before the first near-steady check (the rate test settles by ~15)
+NEAR_CHECK_EVERY = 40  # steps between checks
+NEAR_DISTANCE = 1e-3  # max|q_ida - q*| / max|q*| accepted as settled
+NEAR_NEWTON_ITER = 8
+
+
+def _near_steady(dae: SwimmerDAE, y, numerics: Numerics):
+    """Newton from ``y``: ``(NewtonResult, distance, scale)``; ``(None, inf, nan)`` when it fails.
+
+    ``distance = max|q - q*| / max|q*|`` (shape unknowns), ``scale = max|q*|``;
+    the run accepts ``distance <= NEAR_DISTANCE``.
+
+    The shape-rate test reads IDA's rates, which carry its error-control noise:
+    at loose tolerances, once the physical transient has decayed (e.g. salmonella
+    at alpha = 20 deg, P = 0.04: decay rate 81 1/s, settled after 0.1 s) the rate
+    can stay at that noise (0.3) to ``t_max``. A state this close to a steady
+    state that then passes the stability check is where the transient ends.
+    """
+    nr = newton_steady(dae, y, tol=numerics.newton_tol, max_iter=NEAR_NEWTON_ITER)
+    if not (nr.converged and np.all(np.isfinite(nr.y))):
+        return None, math.inf, math.nan
+    q_star = nr.y[dae.pos_idx]
+    scale = float(np.max(np.abs(q_star)))
+    if scale == 0.0:
+        return None, math.inf, math.nan
+    return nr, float(np.max(np.abs(y[dae.pos_idx] - q_star))) / scale, scale
 
 
 STABLE_MARGIN = 1e-9  # Re lambda below this fraction of |lambda| counts as decaying

@@ -162,3 +162,20 @@ def test_loose_default_tolerances_do_not_change_the_steady_state(abf41):
     assert r.status == "steady" and r.steps > 3 * abf41.steps
     assert r.U == pytest.approx(abf41.U, rel=1e-11)
     assert np.max(np.abs(r.x - abf41.x)) < 1e-9 * np.max(np.abs(abf41.delta_r))
+
+
+def test_settles_by_newton_check_when_ida_noise_holds_the_rate_up():
+    # Salmonella at alpha = 20 deg, P = 0.04 (campaign `stiffness`): the transient
+    # decays at 81 1/s, but at rtol = atol = 1e-4 IDA's error-control noise keeps
+    # the shape rate near 0.3 to t_max. The run then retightens atol to the size
+    # of the deformation and accepts an IDA state within 1e-3 of the Newton
+    # steady state; the state equals a tight-tolerance run (which settles by the
+    # rate test, some 10x slower).
+    sw = rodsim.preset("salmonella", alpha_deg=20.0, bending_stiffness=1.43e-22 * 0.193 / 0.0398)
+    r = run(sw, Numerics(nodes=31))
+    assert r.status == "steady" and "of the Newton steady state" in r.message
+    assert r.stability["stable"] is True
+    tight = run(sw, Numerics(nodes=31, rtol=1e-8, atol=1e-10))
+    assert tight.status == "steady" and "shape rate" in tight.message
+    assert r.U == pytest.approx(tight.U, rel=1e-11)
+    assert np.max(np.abs(r.x - tight.x)) < 1e-9 * np.max(np.abs(tight.delta_r))
