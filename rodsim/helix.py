@@ -59,11 +59,19 @@ def bishop_frames(x, u0_hint):
     """
     e = np.diff(x, axis=0)
     t = e / np.linalg.norm(e, axis=1, keepdims=True)
-    u = np.empty_like(t)
+    # Without a loop over edges: any field f_j normal to t_j, the angle psi_j from f_j
+    # to the transported f_{j-1}, and u_j = f_j turned by theta_0 + sum_{k <= j} psi_k
+    # (transport is a rotation, so it carries the angle of u_{j-1} from f_{j-1} along)
+    ex = np.array([1.0, 0.0, 0.0])
+    ey = np.array([0.0, 1.0, 0.0])
+    a = np.where((np.abs(t[:, 0]) < 0.9)[:, None], ex, ey)
+    f = a - np.sum(a * t, axis=1, keepdims=True) * t
+    f /= np.linalg.norm(f, axis=1, keepdims=True)
+    g = np.cross(t, f)
+    w = parallel_transport(t[:-1], t[1:], f[:-1])
+    psi = np.arctan2(np.sum(w * g[1:], axis=1), np.sum(w * f[1:], axis=1))
     u0 = u0_hint - np.dot(u0_hint, t[0]) * t[0]
-    u[0] = u0 / np.linalg.norm(u0)
-    for j in range(1, len(t)):
-        w = parallel_transport(t[j - 1 : j], t[j : j + 1], u[j - 1 : j])[0]
-        w -= np.dot(w, t[j]) * t[j]
-        u[j] = w / np.linalg.norm(w)
+    theta0 = np.arctan2(np.dot(u0, g[0]), np.dot(u0, f[0]))
+    theta = theta0 + np.concatenate([[0.0], np.cumsum(psi)])
+    u = np.cos(theta)[:, None] * f + np.sin(theta)[:, None] * g
     return t, u

@@ -133,3 +133,21 @@ def test_closed_form_gradient_and_complex_step_hessian_equal_the_jets(amp, seed,
     H = sp.coo_matrix((v, (r, c)), shape=(n, n)).toarray()
     H_ref = sp.coo_matrix((v_ref, (r_ref, c_ref)), shape=(n, n)).toarray()
     assert np.max(np.abs(H - H_ref)) < 1e4 * np.finfo(float).eps * np.max(np.abs(H_ref))
+
+
+@pytest.mark.parametrize("kind", ["helix", "random"])
+def test_bishop_frames_are_parallel_transported(kind):
+    # the definition itself: u_{j+1} = P(t_j -> t_{j+1}) u_j, unit, normal to t_j
+    from rodsim.helix import bishop_frames, centreline, parallel_transport
+
+    if kind == "helix":
+        x = centreline(np.linspace(0.0, 1.0, 801), 0.05, 0.125, 1, 0.09)
+    else:
+        x = np.cumsum(np.random.default_rng(4).standard_normal((400, 3)), axis=0)
+    hint = np.array([0.3, 1.0, 0.2])
+    t, u = bishop_frames(x, hint)
+    assert np.max(np.abs(parallel_transport(t[:-1], t[1:], u[:-1]) - u[1:])) < 1e-12
+    assert np.max(np.abs(np.linalg.norm(u, axis=1) - 1.0)) < 1e-14
+    assert np.max(np.abs(np.sum(u * t, axis=1))) < 1e-14
+    u0 = hint - np.dot(hint, t[0]) * t[0]
+    assert np.allclose(u[0], u0 / np.linalg.norm(u0), rtol=0, atol=1e-15)

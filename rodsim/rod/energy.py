@@ -202,8 +202,17 @@ def _stretch_energy(ref: RodReference, dX, second):
     return (d * d) * (0.5 * ref.EA * ref.ebar)
 
 
+_INDEX_MAPS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
 def _index_maps(N: int):
-    """Full-vector indices of the local variables: positions ``3 i + c``, angles ``3 N + j``."""
+    """Full-vector indices of the local variables: positions ``3 i + c``, angles ``3 N + j`` (cached per N)."""
+    if N not in _INDEX_MAPS:
+        _INDEX_MAPS[N] = _make_index_maps(N)
+    return _INDEX_MAPS[N]
+
+
+def _make_index_maps(N: int):
     i = np.arange(1, N - 1)
     bt = np.concatenate(
         [3 * (i - 1)[:, None] + np.arange(3), 3 * i[:, None] + np.arange(3), 3 * (i + 1)[:, None] + np.arange(3),
