@@ -428,6 +428,8 @@ def _parse_value(text: str) -> Any:
     low = t.lower()
     if low in ("none", "null", ""):
         return None
+    if low in ("true", "false"):
+        return low == "true"
     try:
         return int(t)
     except ValueError:

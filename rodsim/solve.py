@@ -311,7 +311,7 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
     init = solver.init_step(0.0, y, yp)
     status, message = "not_steady", ""
     steps, rate, t = 0, math.inf, 0.0
-    last_near_check, nr_near, retightened = 0, None, False
+    last_near_check, nr_near, retightened, near_every = 0, None, False, NEAR_CHECK_EVERY
     rates, times = [], []
     samples = []
     # transient samples log-spaced from 1e-3 to ~20 relaxation times (where the shape settles)
@@ -357,9 +357,11 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples
             if rate < numerics.steady_tol:
                 status, message = "steady", f"shape rate {rate:.3g} < {numerics.steady_tol:g} at t = {t * sc.time:.4g} s"
                 break
-            if t > NEAR_CHECK_AFTER * t_relax and steps - last_near_check >= NEAR_CHECK_EVERY:
+            if t > NEAR_CHECK_AFTER * t_relax and steps - last_near_check >= near_every:
                 last_near_check = steps
                 nr_c, dist, q_scale = _near_steady(dae, yy, numerics)
+                # a Newton that fails from here costs NEAR_NEWTON_ITER Jacobians: back off
+                near_every = NEAR_CHECK_EVERY if nr_c is not None else min(2 * near_every, 16 * NEAR_CHECK_EVERY)
                 if nr_c is not None and dist <= NEAR_DISTANCE:
                     nr_near = nr_c
                     status, message = "steady", (

@@ -48,7 +48,7 @@ SWIMMER_KEYS = ["mode", "alpha_deg", "wavelength", "turns", "handedness", "filam
                 "bending_stiffness", "twist_stiffness", "viscosity", "head_radius", "torque", "rotation_rate",
                 "translation"]
 NUMERICS_KEYS = ["nodes", "rtol", "atol", "t_max", "wall_time_max", "steady_tol", "max_steps", "newton_tol",
-                 "ramp_time"]
+                 "ramp_time", "check_stability", "linear_solver"]
 
 
 # --- harness ---------------------------------------------------------------------
@@ -235,8 +235,13 @@ INVALID = {
     "numerics.newton_tol": st.one_of(nonpositive, nonfinite, st.floats(min_value=1e-3, allow_infinity=False)),
     "numerics.ramp_time": st.one_of(st.floats(max_value=-1e-300, allow_nan=False, allow_infinity=False),
                                     st.floats(min_value=10.000001, allow_infinity=False), nonfinite),
+    "numerics.linear_solver": text_no_surrogates.filter(lambda s: s not in ("banded", "sparse")),
+    # (--set parses the words true / false; TOML strings are never booleans)
+    "numerics.check_stability": st.one_of(st.integers(), st.floats(allow_nan=False), text_no_surrogates.filter(
+        lambda s: s.strip().strip("'\"").strip().lower() not in ("true", "false"))),
 }
-NUMERIC_FIELDS = [k for k in INVALID if k not in ("swimmer.mode", "swimmer.translation")]
+NON_NUMERIC = ("swimmer.mode", "swimmer.translation", "numerics.linear_solver", "numerics.check_stability")
+NUMERIC_FIELDS = [k for k in INVALID if k not in NON_NUMERIC]
 
 
 def toml_literal(v) -> str:

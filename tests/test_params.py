@@ -79,6 +79,9 @@ def test_invalid_swimmer_fields_name_the_field(kw, field):
         (dict(atol=float("nan")), "numerics.atol"),
         (dict(wall_time_max=-1), "numerics.wall_time_max"),
         (dict(t_max=0.0), "numerics.t_max"),
+        (dict(linear_solver="superlu"), "numerics.linear_solver"),
+        (dict(check_stability=1), "numerics.check_stability"),
+        (dict(check_stability="yes"), "numerics.check_stability"),
     ],
 )
 def test_invalid_numerics(kw, field):
@@ -133,3 +136,10 @@ def test_swimmer_is_frozen():
     sw = rodsim.preset("abf")
     with pytest.raises(Exception):
         sw.alpha_deg = 10.0  # type: ignore[misc]
+
+
+def test_atol_defaults_to_rtol():
+    assert Numerics().atol is None and Numerics().atol_value == Numerics().rtol
+    assert Numerics(rtol=1e-6).atol_value == 1e-6
+    assert Numerics(rtol=1e-6, atol=1e-9).atol_value == 1e-9
+    assert Numerics(rtol=1e-6).to_dict()["atol"] == 1e-6
