@@ -106,6 +106,9 @@ def main():
         names = ["IDA", "steps", "nfev", "njev", "residual", "jacobian", "Newton"]
         ex = [np.log(b / a_) / np.log(n2 / n1) for a_, b in zip(c1, c2)]
         print(f"growth exponents N = {n1} -> {n2}: " + ", ".join(f"{k} {e:.2f}" for k, e in zip(names, ex)))
+    import resource
+
+    print(f"peak resident memory of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
     if a.fig6:
         import subprocess
         import sys

@@ -54,3 +54,33 @@ def test_unstable_steady_state_is_not_steady():
 def test_stability_check_can_be_switched_off():
     r = run(rodsim.preset("abf"), Numerics(nodes=N, check_stability=False))
     assert r.status == "steady" and r.stability == {}
+
+
+CASES = [
+    ("abf", dict(alpha_deg=20.0), 0.5),
+    ("abf", dict(alpha_deg=70.0, handedness=-1), 2.0),
+    ("abf", dict(alpha_deg=45.0), 12.0),
+    ("salmonella", dict(alpha_deg=15.0), 0.19),
+    ("salmonella", dict(alpha_deg=45.0), 1.0),
+    ("salmonella", dict(alpha_deg=80.0, handedness=-1), 5.0),
+    ("abf", dict(mode="rotation", rotation_rate=2e4), None),
+    ("abf", dict(mode="rotation", rotation_rate=5e3, translation="held"), None),
+]
+
+
+@pytest.mark.parametrize("name,kw,P", CASES)
+def test_sparse_shifts_find_the_rightmost_eigenvalue(name, kw, P):
+    # the shifts 0 and i omega find the mode that dense QZ says is rightmost,
+    # over presets, actuation modes, handedness, angles and stiffness on both
+    # sides of the loss of stability
+    sw = rodsim.preset(name, **kw)
+    if P is not None:
+        sw = with_(sw, youngs_modulus=None, bending_stiffness=sw.EI * sw.P / P)
+    d = SwimmerDAE(sw, Numerics(nodes=31))
+    y0 = np.zeros(d.n)
+    y0[d.iU], y0[d.iW] = d.rigid_kinematics()
+    nr = newton_steady(d, y0)
+    assert nr.converged
+    lam_s = growth_rate(d, nr.y, dense_max=0)
+    lam_d = growth_rate(d, nr.y, dense_max=10**6)
+    assert lam_s.real == pytest.approx(lam_d.real, rel=1e-6, abs=1e-8 * abs(lam_d))
