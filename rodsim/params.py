@@ -304,7 +304,6 @@ class Numerics:
             raise ConfigError("numerics.ramp_time", v, "must be in [0, 10] (units of T_relax; 0: impulsive)")
         if not isinstance(self.check_stability, bool):
             raise ConfigError("numerics.check_stability", self.check_stability, "must be true or false")
-        object.__setattr__(self, "check_stability", bool(self.check_stability))
         if self.linear_solver not in LINEAR_SOLVERS:
             raise ConfigError("numerics.linear_solver", self.linear_solver, f"must be one of {', '.join(LINEAR_SOLVERS)}")
         v = _positive("numerics.newton_tol", self.newton_tol)

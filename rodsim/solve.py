@@ -151,24 +151,12 @@ def make_ida(dae: SwimmerDAE, numerics: Numerics, t_max: float, drive=None, max_
         res[:] = r
 
     def jacfn(t, yy, yyp, res, cj, JJ):
-        if guard["bad"] is not None:
+        got = None if guard["bad"] is not None else _guarded_jacobian(dae, guard, yy, yyp, cj)
+        if got is None:
             JJ[:] = 0.0
             JJ[dae.sparsity.indptr[1:] - 1] = 1.0  # keep the matrix non-singular
             return
-        try:
-            Jy, Jyp = dae.jacobian_data(yy, yyp)
-        except Exception as e:  # noqa: BLE001 - reported as the run's status
-            guard["bad"] = f"Jacobian raised {type(e).__name__}: {e}"
-            JJ[:] = 0.0
-            JJ[dae.sparsity.indptr[1:] - 1] = 1.0
-            return
-        data = Jy + cj * Jyp
-        if not np.all(np.isfinite(data)):
-            guard["bad"] = "Jacobian not finite"
-            JJ[:] = 0.0
-            JJ[dae.sparsity.indptr[1:] - 1] = 1.0
-            return
-        JJ[:] = data
+        JJ[:] = got[2]
 
     rtol, atol_s = effective_tolerances(dae, numerics)
     if atol_abs is not None:
@@ -193,6 +181,20 @@ def make_ida(dae: SwimmerDAE, numerics: Numerics, t_max: float, drive=None, max_
     return solver, guard, rtol
 
 
+def _guarded_jacobian(dae: SwimmerDAE, guard: dict, yy, yyp, cj):
+    """``(dF/dy, dF/dyp, dF/dy + cj dF/dyp)`` as CSC data, or ``None`` with the failure in ``guard["bad"]``."""
+    try:
+        Jy, Jyp = dae.jacobian_data(yy, yyp)
+    except Exception as e:  # noqa: BLE001 - reported as the run's status
+        guard["bad"] = f"Jacobian raised {type(e).__name__}: {e}"
+        return None
+    data = Jy + cj * Jyp
+    if not np.all(np.isfinite(data)):
+        guard["bad"] = "Jacobian not finite"
+        return None
+    return Jy, Jyp, data
+
+
 def _banded_callbacks(dae: SwimmerDAE, guard: dict):
     """Preconditioner and Jacobian-vector product for IDA's GMRES from :class:`rodsim.linalg.BorderedBanded`.
 
@@ -206,20 +208,13 @@ def _banded_callbacks(dae: SwimmerDAE, guard: dict):
     from .linalg import BorderedBanded
 
     bb = BorderedBanded(dae.sparsity)
-    store = {"Jy": None, "Jyp": None, "cj": 0.0, "ok": False}
+    store = {"Jy": None, "Jyp": None, "ok": False}
 
     def psetup(t, yy, yyp, res, cj):
-        if guard["bad"] is not None:
+        got = None if guard["bad"] is not None else _guarded_jacobian(dae, guard, yy, yyp, cj)
+        if got is None:
             return
-        try:
-            Jy, Jyp = dae.jacobian_data(yy, yyp)
-        except Exception as e:  # noqa: BLE001 - reported as the run's status
-            guard["bad"] = f"Jacobian raised {type(e).__name__}: {e}"
-            return
-        data = Jy + cj * Jyp
-        if not np.all(np.isfinite(data)):
-            guard["bad"] = "Jacobian not finite"
-            return
+        Jy, Jyp, data = got
         store["Jy"], store["Jyp"] = dae.matrix(Jy).tocsr(), dae.matrix(Jyp).tocsr()
         store["ok"] = bb.factor(data)
         if not store["ok"]:

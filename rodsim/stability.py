@@ -44,7 +44,7 @@ def _shift_invert(A, B, sigma, k):
     from scipy.sparse.linalg import LinearOperator, eigs, splu
 
     dtype = complex if np.iscomplexobj(sigma) and sigma.imag != 0.0 else float
-    K = (A + sigma * B).astype(dtype).tocsc() if dtype is complex else A.tocsc()
+    K = (A + sigma * B).astype(dtype).tocsc()
     lu = splu(K)
     Bt = B.astype(dtype)
     op = LinearOperator(A.shape, matvec=lambda v: -lu.solve(Bt @ v), dtype=dtype)

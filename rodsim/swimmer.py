@@ -203,10 +203,11 @@ class SwimmerDAE:
         X, dX, th, U, w, Xd, thd = self.unpack(y, yp)
         # elastic: rows/cols in full indexing; -Hessian, columns scaled by eps
         _, er, ec, ev = rod_energy.hessian_triplets(self.ref, dX, th)
-        rows = [f2f[er]]
-        cols = [f2f[ec]]
         vals = [-self.eps * ev]
-        rate = [np.zeros(len(ev), dtype=bool)]
+        if not values_only:
+            rows = [f2f[er]]
+            cols = [f2f[ec]]
+            rate = [np.zeros(len(ev), dtype=bool)]
         # drag: first-order jets over the local variables of each node / edge stencil
         if self._maps is None:
             self._maps = self._stencil_maps()

@@ -135,10 +135,16 @@ def make_reference(x: np.ndarray, u0_hint: np.ndarray, EI: float, GJ: float, EA:
     return RodReference(x, tbar, ubar, ebar, lbar, np.asarray(k1), np.asarray(k2), np.asarray(tau), EI, GJ, EA)
 
 
+def _stencil_vars(dX, th):
+    """Local variables of every stencil: bend-twist (N-2, 11) and stretch (N-1, 6)."""
+    bt = np.concatenate([dX[:-2], dX[1:-1], dX[2:], th[:-1, None], th[1:, None]], axis=1)
+    st = np.concatenate([dX[:-1], dX[1:]], axis=1)
+    return bt, st
+
+
 def _bend_twist_energy(ref: RodReference, dX, th, second):
     """Stencil energies with their local derivatives (11 local variables)."""
-    vals = np.concatenate([dX[:-2], dX[1:-1], dX[2:], th[:-1, None], th[1:, None]], axis=1)
-    v = J.seed(vals, 11, second)
+    v = J.seed(_stencil_vars(dX, th)[0], 11, second)
     # edges as reference edge + change of displacement: no cancellation of
     # O(|x|) coordinates, which would swamp the O(P) deformation of a stiff rod
     e0 = np.diff(ref.x, axis=0)
@@ -173,8 +179,7 @@ def _vframe(t, tbar, ubar, theta):
 
 def _bend_twist_energy_v(ref: RodReference, dX, th):
     """The same stencil energies as :func:`_bend_twist_energy`, first order only, on vector jets."""
-    vals = np.concatenate([dX[:-2], dX[1:-1], dX[2:], th[:-1, None], th[1:, None]], axis=1)
-    da, db, dc, tha, thb = VJ.seed_vectors(vals, (3, 3, 3, 1, 1))
+    da, db, dc, tha, thb = VJ.seed_vectors(_stencil_vars(dX, th)[0], (3, 3, 3, 1, 1))
     e0 = np.diff(ref.x, axis=0)
     ta, tb = _vunit(VJ.V(e0[:-1]) + (db - da)), _vunit(VJ.V(e0[1:]) + (dc - db))
     ua, m1a, m2a = _vframe(ta, VJ.V(ref.tbar[:-1]), VJ.V(ref.ubar[:-1]), tha)
@@ -190,8 +195,7 @@ def _bend_twist_energy_v(ref: RodReference, dX, th):
 
 
 def _stretch_energy(ref: RodReference, dX, second):
-    vals = np.concatenate([dX[:-1], dX[1:]], axis=1)
-    v = J.seed(vals, 6, second)
+    v = J.seed(np.concatenate([dX[:-1], dX[1:]], axis=1), 6, second)
     e0 = np.diff(ref.x, axis=0)
     de = (v[3] - v[0], v[4] - v[1], v[5] - v[2])
     # strain from |e|^2 - |ebar|^2 = 2 ebar.de + de.de, free of the cancellation in
@@ -229,12 +233,6 @@ def energy(ref: RodReference, dX: np.ndarray, th: np.ndarray) -> float:
     eb = _bend_twist_energy(ref, dX, th, False)
     es = _stretch_energy(ref, dX, False)
     return float(np.sum(eb.v) + np.sum(es.v))
-
-
-def _stencil_vars(dX, th):
-    bt = np.concatenate([dX[:-2], dX[1:-1], dX[2:], th[:-1, None], th[1:, None]], axis=1)
-    st = np.concatenate([dX[:-1], dX[1:]], axis=1)
-    return bt, st
 
 
 def gradient(ref: RodReference, dX: np.ndarray, th: np.ndarray) -> np.ndarray:
