@@ -270,6 +270,8 @@ def _newton_level(swimmer, numerics, N: int, y_start, coarse: _Level | None, dea
         lv.newton = {"converged": nr.converged, "iterations": nr.iterations, "message": nr.message}
         if nr.converged and np.all(np.isfinite(nr.y)):
             lv.y, lv.message = nr.y, nr.message
+        elif coarse is not None and y_start is None and numerics.fallback and time.perf_counter() < deadline:
+            nr = _refined_by_continuation(swimmer, numerics, lv, nr, deadline)
         else:
             lv.status, lv.message = "not_steady", f"Newton ({path}) failed: {nr.message}"
         lv.status, lv.message, lv.stability = _stability_verdict(dae, lv.y, numerics, deadline, lv.status,
@@ -278,6 +280,38 @@ def _newton_level(swimmer, numerics, N: int, y_start, coarse: _Level | None, dea
     lv.resistance = rigid_resistance(dae)
     lv.wall_time_s = time.perf_counter() - t0
     return lv
+
+
+def _refined_by_continuation(swimmer, numerics, lv: _Level, nr, deadline: float):
+    """A refined level whose Newton from the interpolated coarser state failed: continuation in the drive.
+
+    Far out (e.g. 75 deg near the loss of stability, chi ~ 1e4, a coarse base level) the
+    coarser state is 5-40% of the deformation away from the refined one, outside Newton's
+    radius (0.2-1.3% of it, docs/robustness.md); continuation in the drive at this
+    resolution from the rigid helix reaches it (robustness sweep, ``--extrapolate``).
+    Sets ``lv``'s state, path and message; returns the last Newton result (its operator
+    serves the stability check).
+    """
+    from .steady.fallback import FallbackResult, continuation_steady, drive_factory
+
+    try:
+        fb = continuation_steady(drive_factory(swimmer, lv.dae.numerics), newton_tol=numerics.newton_tol,
+                                 deadline=deadline)
+    except Exception as e:  # noqa: BLE001 - as in _fallback: the Newton failure stands
+        fb = FallbackResult(None, False, "none", f"continuation raised {type(e).__name__}: {e}")
+    lv.newton_iterations += fb.newton_iterations
+    lv.fallback = {"converged": fb.converged, "path": fb.path, "message": fb.message, "steps": fb.steps,
+                   "newton_iterations": fb.newton_iterations, "wall_time_s": fb.wall_time_s,
+                   "newton_message": nr.message}
+    if not fb.converged:
+        lv.status, lv.message = "not_steady", f"Newton ({lv.path}) failed: {nr.message}; continuation: {fb.message}"
+        return nr
+    polish = newton_steady(lv.dae, fb.y, tol=numerics.newton_tol)
+    lv.newton_iterations += polish.iterations
+    lv.y = polish.y if polish.converged and np.all(np.isfinite(polish.y)) else fb.y
+    lv.path = "newton, then continuation"
+    lv.message = f"Newton from the interpolated coarser level failed ({nr.message}); {fb.message}"
+    return polish
 
 
 def _resolved(swimmer: Swimmer, numerics: Numerics) -> Numerics:

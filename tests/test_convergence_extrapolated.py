@@ -168,9 +168,16 @@ def test_failing_level_fails_the_run(monkeypatch):
         return Fail(y0) if dae.N > 18 else real(dae, y0, tol=tol)  # the base level (N = 18) polishes as usual
 
     monkeypatch.setattr(rodsim.solve, "newton_steady", newton)
-    r = run(preset("abf", turns=2), Numerics(intervals_per_turn=8))
+    # without the fallback (the continuation at the level's own resolution, issue 17) the run fails
+    r = run(preset("abf", turns=2), Numerics(intervals_per_turn=8, fallback=False))
     assert r.status == "not_steady" and "injected" in r.message and not r.success
     assert r.error_estimate == {}
+    # with it (the default) the failed level is found by continuation and the run is steady and
+    # extrapolated (the continuation's own Newton is not the injected one)
+    r = run(preset("abf", turns=2), Numerics(intervals_per_turn=8))
+    assert r.status == "steady", r.message
+    assert [lv["path"] for lv in r.levels][1:] == ["newton, then continuation"] * 2
+    assert "injected" in r.levels[1]["message"] and r.error_estimate
 
 
 def test_lagrange_interpolation_is_sixth_order():

@@ -173,3 +173,42 @@ def test_fallback_setting_is_validated_and_parsed():
         Numerics(fallback="yes")
     _, nu = build_case(apply_settings({"preset": "abf"}, ["numerics.fallback=false"]))
     assert nu.fallback is False and nu.to_dict()["fallback"] is False
+
+
+def test_continuation_full_newton_where_chord_steps_run_out():
+    # robustness sweep, Salmonella motor at 60 deg, 75 nodes, P = 1.21: Newton with chord steps
+    # (numerics' default reuse) needed more than the fallback's 12 updates from the rigid helix and at
+    # the continuation's start, so the fallback reported no state where a stable one exists; full
+    # Newton converges in 12 and 4 updates
+    sw = preset("salmonella", alpha_deg=60.0)
+    from dataclasses import replace
+    sw = replace(sw, youngs_modulus=None, bending_stiffness=sw.drive * sw.L / 1.21)
+    nu = Numerics(nodes=75, extrapolate=False)
+    fb = continuation_steady(drive_factory(sw, nu), newton_tol=nu.newton_tol)
+    assert fb.converged, fb.message
+    dae = SwimmerDAE(sw, nu)
+    ref = newton_steady(dae, rigid(dae), max_iter=40, reuse=False)
+    assert ref.converged
+    q = dae.pos_idx
+    assert np.max(np.abs(fb.y[q] - ref.y[q])) <= AGREE * np.max(np.abs(ref.y[q]))
+
+
+def test_refined_level_by_continuation_when_newton_from_the_coarser_level_fails():
+    # robustness sweep with --extrapolate: abf 75 deg at 0.8 of its Hopf point (chi 1.2e4), base level 51
+    # nodes (6 per turn): the 51-node state is ~36% of the deformation from the 100-node one (delta z(L)
+    # -3.5e-9 against 3.6e-8 m), outside Newton's radius. The refined level is then found by
+    # continuation in the drive at its own resolution; without the fallback the run fails there.
+    from dataclasses import replace
+    P = 13.17124232940406
+    sw = preset("abf", alpha_deg=75.0)
+    sw = replace(sw, youngs_modulus=None, bending_stiffness=sw.drive * sw.L / P)
+    r = S.run(sw, Numerics(nodes=51), theory=False)
+    assert r.status == "steady", r.message
+    assert [lv["path"] for lv in r.levels] == ["ida", "newton, then continuation", "newton"]
+    off = S.run(sw, Numerics(nodes=51, fallback=False), theory=False)
+    assert off.status == "not_steady" and "Newton (newton) failed" in off.message
+    # the coarse run's extrapolation against the default resolution's, within their error estimates
+    # (estimate/actual measured 0.97 here; the extrapolation's estimates are within [1/3, 10] of the error)
+    ref = S.run(sw, Numerics(), theory=False)
+    assert ref.status == "steady"
+    assert abs(r.delta_z_L - ref.delta_z_L) <= 3.0 * (r.error_estimate["delta_z_L"] + ref.error_estimate["delta_z_L"])

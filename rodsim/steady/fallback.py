@@ -69,7 +69,10 @@ def drive_factory(swimmer, numerics):
 
 
 def _newton(dae, y0, tol, max_iter):
-    nr = _newton_mod.newton_steady(dae, y0, tol=tol, max_iter=max_iter)
+    # full Newton (a fresh Jacobian each update): NEWTON_ITER is a budget for quadratic convergence.
+    # Chord steps, which may contract by as little as REUSE_CONTRACTION per update, need 18 or more
+    # updates from the rigid helix and ran out of it (robustness sweep: Salmonella motor, 60 deg, 75 nodes)
+    nr = _newton_mod.newton_steady(dae, y0, tol=tol, max_iter=max_iter, reuse=False)
     ok = nr.converged and bool(np.all(np.isfinite(nr.y)))
     return nr, ok
 
