@@ -343,7 +343,7 @@ def write_accuracy_png(rows, path, info):
 def cost_ratio(repeat: int):
     """Default run over today's single-resolution 201-node run: median of interleaved repetitions (issue 12, item 3)."""
     sw = rodsim.preset("abf")
-    print(f"\n== cost: rodsim.run(preset('abf')) (default: 3 levels from {Numerics().intervals_per_turn} intervals per "
+    print(f"\n== cost: rodsim.run(preset('abf')) (default: 3 levels from {Numerics().per_turn(sw)} intervals per "
           f"turn, extrapolated) over rodsim.run(preset('abf'), Numerics(nodes=201, extrapolate=False))")
     print(machine_line())
     rodsim.run(sw, Numerics(nodes=201, extrapolate=False))  # warm-up

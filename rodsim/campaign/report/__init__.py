@@ -51,15 +51,17 @@ def _header(campaign, rows, run_info, cpu_s: float = 0.0) -> list[str]:
     lines = [f"# Campaign `{campaign.name}`\n", campaign.description.strip() + "\n" if campaign.description else ""]
     main = [r for r in rows if r.get("case_role") != "refinement"]
     n_ref = len(rows) - len(main)
-    n_sim = sum(1 for r in main if not r["theory_only"])
+    # a case shared by two groups (one key) has a row in each: count cases, not rows
+    main_keys = {r["key"] for r in main}
+    n_sim = len({r["key"] for r in main if not r["theory_only"]})
     status = defaultdict(int)
-    for r in rows:
-        status[r["status"]] += 1
+    for st in {r["key"]: r["status"] for r in rows}.values():
+        status[st] += 1
     total = len({c.key for c in campaign.cases})
     sim_wall = sum(r["wall_time_s"] for r in rows if not r["theory_only"] and math.isfinite(r["wall_time_s"]))
     versions = sorted({f"{r['code_version']} ({r['source_hash']})" for r in rows})
     nb = len(getattr(campaign, "branches", ()))
-    lines.append(f"Cases: {len(main)} of {total} stored ({n_sim} simulated, {len(main) - n_sim} theory only"
+    lines.append(f"Cases: {len(main_keys)} of {total} stored ({n_sim} simulated, {len(main_keys) - n_sim} theory only"
                  + (f"; {nb} stiffness branches, which added {n_ref} cases to locate limits" if nb else "")
                  + f"); status: {', '.join(f'{k} {v}' for k, v in sorted(status.items()))}. "
                  f"Solver wall time summed over cases: {sim_wall:.1f} s"
@@ -68,8 +70,8 @@ def _header(campaign, rows, run_info, cpu_s: float = 0.0) -> list[str]:
     if run_info:
         lines.append(f"Last run: {run_info.get('computed', 0)} computed, {run_info.get('stored', 0)} taken from the store, "
                      f"{run_info.get('workers', '?')} worker(s), {run_info.get('wall_time_s', 0):.1f} s wall.\n")
-    if len(rows) < total:
-        lines.append(f"**Incomplete: {total - len(rows)} case(s) missing; re-run to compute them.**\n")
+    if len(main_keys) < total:
+        lines.append(f"**Incomplete: {total - len(main_keys)} case(s) missing; re-run to compute them.**\n")
     lines.append("Table: [cases.csv](cases.csv) (one row per case). Relative errors are |a - b|/|b| with b the "
                  "reference named in the column (exact first order unless `closed`).\n")
     return lines
