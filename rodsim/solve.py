@@ -212,23 +212,30 @@ def _below_roundoff(swimmer, dae, r_off: float, t0: float) -> _Level:
     return lv
 
 
+def _continuation(swimmer, numerics, lv: _Level, deadline: float, y_guess=None, **record):
+    """:func:`rodsim.steady.fallback.continuation_steady` at ``lv``'s resolution, recorded in ``lv.fallback``
+    (with ``record``'s entries) and ``lv.newton_iterations``; an exception inside it becomes a failed result."""
+    from .steady.fallback import FallbackResult, continuation_steady, drive_factory
+
+    try:
+        fb = continuation_steady(drive_factory(swimmer, lv.dae.numerics), y_guess=y_guess,
+                                 newton_tol=numerics.newton_tol, deadline=deadline)
+    except Exception as e:  # noqa: BLE001 - the fallback must not turn a reported failure into a crash
+        fb = FallbackResult(None, False, "none", f"fallback raised {type(e).__name__}: {e}")
+    lv.newton_iterations += fb.newton_iterations
+    lv.fallback = {"converged": fb.converged, "path": fb.path, "message": fb.message, "steps": fb.steps,
+                   "newton_iterations": fb.newton_iterations, "wall_time_s": fb.wall_time_s, **record}
+    return fb
+
+
 def _fallback(swimmer, numerics, dae, lv: _Level, rel, deadline: float):
     """Newton with continuation in the drive after time stepping failed: ``(status, message, y)``.
 
     A state found is polished and checked for stability by the caller like an IDA
     state; ``lv.path`` and ``lv.fallback`` record what happened.
     """
-    from .steady.fallback import FallbackResult, continuation_steady, drive_factory
-
-    try:
-        fb = continuation_steady(drive_factory(swimmer, numerics), y_guess=rel.y, newton_tol=numerics.newton_tol,
-                                 deadline=deadline)
-    except Exception as e:  # noqa: BLE001 - the fallback must not turn a reported failure into a crash
-        fb = FallbackResult(None, False, "none", f"fallback raised {type(e).__name__}: {e}")
-    lv.newton_iterations += fb.newton_iterations
-    lv.fallback = {"converged": fb.converged, "path": fb.path, "message": fb.message, "steps": fb.steps,
-                   "newton_iterations": fb.newton_iterations, "wall_time_s": fb.wall_time_s,
-                   "ida_status": rel.status, "ida_message": rel.message}
+    fb = _continuation(swimmer, numerics, lv, deadline, y_guess=rel.y, ida_status=rel.status,
+                       ida_message=rel.message)
     if not fb.converged:
         return rel.status, f"{rel.message}; fallback: {fb.message}", rel.y
     # how far time stepping had come: max|q_ida - q*| / max|q*|
@@ -292,17 +299,7 @@ def _refined_by_continuation(swimmer, numerics, lv: _Level, nr, deadline: float)
     Sets ``lv``'s state, path and message; returns the last Newton result (its operator
     serves the stability check).
     """
-    from .steady.fallback import FallbackResult, continuation_steady, drive_factory
-
-    try:
-        fb = continuation_steady(drive_factory(swimmer, lv.dae.numerics), newton_tol=numerics.newton_tol,
-                                 deadline=deadline)
-    except Exception as e:  # noqa: BLE001 - as in _fallback: the Newton failure stands
-        fb = FallbackResult(None, False, "none", f"continuation raised {type(e).__name__}: {e}")
-    lv.newton_iterations += fb.newton_iterations
-    lv.fallback = {"converged": fb.converged, "path": fb.path, "message": fb.message, "steps": fb.steps,
-                   "newton_iterations": fb.newton_iterations, "wall_time_s": fb.wall_time_s,
-                   "newton_message": nr.message}
+    fb = _continuation(swimmer, numerics, lv, deadline, newton_message=nr.message)
     if not fb.converged:
         lv.status, lv.message = "not_steady", f"Newton ({lv.path}) failed: {nr.message}; continuation: {fb.message}"
         return nr

@@ -38,18 +38,13 @@ from rodsim import solve as S  # noqa: E402
 from rodsim.params import Numerics, preset  # noqa: E402
 from rodsim.steady import ida as I  # noqa: E402
 from rodsim.steady import make_ida, newton_steady, relaxation_time  # noqa: E402
+from rodsim.steady.drive import rigid_state  # noqa: E402
 from rodsim.swimmer import SwimmerDAE  # noqa: E402
 
 
 def issue17(**kw):
     return preset("abf", mode="rotation", translation="held", head_radius=0.0, alpha_deg=45.0,
                   rotation_rate=1000.0, **kw)
-
-
-def rigid(dae):
-    y = np.zeros(dae.n)
-    y[dae.iU], y[dae.iW] = dae.rigid_kinematics()
-    return y
 
 
 class _Recording(SwimmerDAE):
@@ -69,12 +64,12 @@ def step_history(nodes=101, max_steps=40):
     dae.calls = []
     t_relax = relaxation_time(dae)
     t_max = 200 * t_relax
-    y, yp = dae.consistent_rates(rigid(dae))
+    y, yp = dae.consistent_rates(rigid_state(dae))
     solver, _, rtol = make_ida(dae, nu, t_max)
     atol = nu.atol_value
     solver.init_step(0.0, y, yp)
     dae.calls.clear()
-    q_star = float(np.max(np.abs(newton_steady(SwimmerDAE(sw, nu), rigid(dae), max_iter=40).y[dae.pos_idx])))
+    q_star = float(np.max(np.abs(newton_steady(SwimmerDAE(sw, nu), rigid_state(dae), max_iter=40).y[dae.pos_idx])))
     print(f"Table 1: step history, {nodes} nodes, rtol = atol = {atol:g} (not capped), max|q*| = {q_star:.2g}, "
           f"T_relax = {t_relax:.3g} (scaled)")
     print(f"{'step':>4s} {'t/T_relax':>10s} {'h/T_relax':>10s} {'order':>5s}  {'IDA corrections (wrms)':28s} "
@@ -198,7 +193,7 @@ def newton_radius():
         for n in (51, 201, 401):
             nu = Numerics(nodes=n, extrapolate=False)
             dae = SwimmerDAE(sw, nu)
-            ys = newton_steady(dae, rigid(dae), max_iter=40).y
+            ys = newton_steady(dae, rigid_state(dae), max_iter=40).y
             ys = newton_steady(dae, ys, max_iter=40).y
             z = np.zeros(dae.n)
             rng = np.random.default_rng(1)

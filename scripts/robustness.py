@@ -108,8 +108,8 @@ def base_swimmer(family: str, alpha: float):
 
 
 def with_P(sw, P: float):
-    """``sw`` with the bending stiffness that gives ``P`` at its drive (twist stiffness follows: GJ = EI)."""
-    return replace(sw, youngs_modulus=None, bending_stiffness=sw.drive * sw.L / P)
+    """``sw`` with the bending stiffness that gives ``P`` at its drive (:meth:`rodsim.Swimmer.with_P`; GJ = EI)."""
+    return sw.with_P(P)
 
 
 def quiet_c_stdout():

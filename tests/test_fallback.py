@@ -12,6 +12,7 @@ from rodsim import solve as S
 from rodsim.steady import ida as I
 from rodsim.steady.newton import newton_steady
 from rodsim.continuation import sweep_torque
+from rodsim.steady.drive import rigid_state
 from rodsim.steady.fallback import continuation_steady, drive_factory
 from rodsim.params import Numerics, preset
 from rodsim.swimmer import SwimmerDAE
@@ -28,16 +29,10 @@ def issue17(**kw):
                   rotation_rate=1000.0, **kw)
 
 
-def rigid(dae):
-    y = np.zeros(dae.n)
-    y[dae.iU], y[dae.iW] = dae.rigid_kinematics()
-    return y
-
-
 def newton_state(sw, nu):
     """Newton from the rigid helix, polished: node positions in metres."""
     dae = SwimmerDAE(sw, nu)
-    nr = newton_steady(dae, rigid(dae), max_iter=40)
+    nr = newton_steady(dae, rigid_state(dae), max_iter=40)
     nr = newton_steady(dae, nr.y)
     assert nr.converged
     return S.positions_SI(dae, nr.y)
@@ -59,9 +54,9 @@ def test_linear_response_gives_the_size_of_the_deformation(sw):
     # within 2% of the steady deformation (measured 0.0-1.6% over presets, modes and P up to 3.4)
     nu = Numerics(nodes=61, extrapolate=False)
     dae = SwimmerDAE(sw, nu)
-    atol = I.deformation_atol(dae, nu, rigid(dae))
+    atol = I.deformation_atol(dae, nu, rigid_state(dae))
     dae2 = SwimmerDAE(sw, nu)
-    nr = newton_steady(dae2, rigid(dae2), max_iter=40)
+    nr = newton_steady(dae2, rigid_state(dae2), max_iter=40)
     q_star = np.max(np.abs(nr.y[dae2.pos_idx]))
     if I.ATOL_FRACTION * q_star < nu.atol_value:  # capped: atol / (fraction q*) = q_lin / q*
         assert atol / (I.ATOL_FRACTION * q_star) == pytest.approx(1.0, abs=0.05)
@@ -72,9 +67,9 @@ def test_linear_response_gives_the_size_of_the_deformation(sw):
 def test_default_tolerance_is_capped_where_the_deformation_is_small():
     nu = Numerics(nodes=61, extrapolate=False)
     d = SwimmerDAE(issue17(), nu)
-    assert I.deformation_atol(d, nu, rigid(d)) < 1e-2 * nu.atol_value  # max|q*| = 2e-5 << 1e-4
+    assert I.deformation_atol(d, nu, rigid_state(d)) < 1e-2 * nu.atol_value  # max|q*| = 2e-5 << 1e-4
     d = SwimmerDAE(preset("abf"), nu)
-    assert I.deformation_atol(d, nu, rigid(d)) == pytest.approx(nu.atol_value, rel=1e-12)  # max|q*| = 0.015
+    assert I.deformation_atol(d, nu, rigid_state(d)) == pytest.approx(nu.atol_value, rel=1e-12)  # max|q*| = 0.015
 
 
 def test_issue17_case_reaches_its_steady_state_by_time_stepping(issue17_run):
@@ -130,7 +125,7 @@ def test_continuation_reaches_where_newton_from_the_rigid_helix_fails():
     # diverges; the continuation in the drive gets there, to the state sweep_torque's own path finds
     sw, nu = preset("abf", torque=4.3e-17 * 1000), Numerics(nodes=41, extrapolate=False)
     d = SwimmerDAE(sw, nu)
-    assert not newton_steady(d, rigid(d), max_iter=12).converged
+    assert not newton_steady(d, rigid_state(d), max_iter=12).converged
     fb = continuation_steady(drive_factory(sw, nu))
     assert fb.converged and fb.path == "continuation" and fb.steps > 1 and fb.factors[-1] == 1.0
     s = sweep_torque(sw, nu, P_values=[1.0, 3.0, 10.0, 20.0, sw.P], stability=False, keep_shapes=True,
@@ -180,14 +175,12 @@ def test_continuation_full_newton_where_chord_steps_run_out():
     # (numerics' default reuse) needed more than the fallback's 12 updates from the rigid helix and at
     # the continuation's start, so the fallback reported no state where a stable one exists; full
     # Newton converges in 12 and 4 updates
-    sw = preset("salmonella", alpha_deg=60.0)
-    from dataclasses import replace
-    sw = replace(sw, youngs_modulus=None, bending_stiffness=sw.drive * sw.L / 1.21)
+    sw = preset("salmonella", alpha_deg=60.0).with_P(1.21)
     nu = Numerics(nodes=75, extrapolate=False)
     fb = continuation_steady(drive_factory(sw, nu), newton_tol=nu.newton_tol)
     assert fb.converged, fb.message
     dae = SwimmerDAE(sw, nu)
-    ref = newton_steady(dae, rigid(dae), max_iter=40, reuse=False)
+    ref = newton_steady(dae, rigid_state(dae), max_iter=40, reuse=False)
     assert ref.converged
     q = dae.pos_idx
     assert np.max(np.abs(fb.y[q] - ref.y[q])) <= AGREE * np.max(np.abs(ref.y[q]))
@@ -198,10 +191,7 @@ def test_refined_level_by_continuation_when_newton_from_the_coarser_level_fails(
     # nodes (6 per turn): the 51-node state is ~36% of the deformation from the 100-node one (delta z(L)
     # -3.5e-9 against 3.6e-8 m), outside Newton's radius. The refined level is then found by
     # continuation in the drive at its own resolution; without the fallback the run fails there.
-    from dataclasses import replace
-    P = 13.17124232940406
-    sw = preset("abf", alpha_deg=75.0)
-    sw = replace(sw, youngs_modulus=None, bending_stiffness=sw.drive * sw.L / P)
+    sw = preset("abf", alpha_deg=75.0).with_P(13.17124232940406)
     r = S.run(sw, Numerics(nodes=51), theory=False)
     assert r.status == "steady", r.message
     assert [lv["path"] for lv in r.levels] == ["ida", "newton, then continuation", "newton"]
