@@ -24,10 +24,16 @@ ROOT = Path(__file__).resolve().parents[1]
 def rodsim_process(args, cwd=None, timeout: float = 120, text: bool = False, module: str = "rodsim.cli",
                    env: dict | None = None) -> subprocess.CompletedProcess:
     """``python -m <module> *args`` in a real process; returns the completed process (stdout, stderr captured)."""
-    e = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", **(env or {}))
-    e["PYTHONPATH"] = str(ROOT) + os.pathsep + e.get("PYTHONPATH", "")
     return subprocess.run([sys.executable, "-m", module, *map(str, args)], cwd=cwd, capture_output=True,
-                          timeout=timeout, env=e, text=text)
+                          timeout=timeout, env=process_env(**(env or {})), text=text)
+
+
+def process_env(**extra) -> dict:
+    """The environment of a test's subprocess: single-threaded BLAS/OpenMP, the source tree first on
+    ``PYTHONPATH``, plus ``extra``."""
+    e = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", **extra)
+    e["PYTHONPATH"] = str(ROOT) + os.pathsep + e.get("PYTHONPATH", "")
+    return e
 
 
 def small_nodes(swimmer) -> int:
@@ -51,6 +57,23 @@ def cli_process():
 # --- campaign tests ---------------------------------------------------------------------------------------------
 #: columns that differ between two runs of the same case (timings)
 VOLATILE = {"wall_time_s"}
+
+
+def tiny_campaign(analyses: str) -> str:
+    """A 4-case campaign (abf at 30 and 45 deg, P = 0.01 and 0.035, 34 nodes) with the given ``analyses``
+    (a TOML list)."""
+    return f"""
+name = "tiny"
+analyses = {analyses}
+[numerics]
+nodes = 34
+[[group]]
+name = "abf"
+preset = "abf"
+[group.sweep]
+alpha_deg = [30.0, 45.0]
+P = [0.01, 0.035]
+"""
 
 
 def write_file(d, text: str, name: str = "tiny.toml"):

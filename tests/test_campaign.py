@@ -20,6 +20,7 @@ import pytest
 
 from conftest import campaign_args as _args
 from conftest import read_table as _table
+from conftest import tiny_campaign
 from conftest import write_file as _write
 from rodsim.params import ConfigError, Swimmer
 from rodsim.campaign import analysis as an
@@ -33,18 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # columns that differ between two runs of the same case (timings, host)
 
-TINY = """
-name = "tiny"
-analyses = ["angle", "stiffness"]
-[numerics]
-nodes = 34
-[[group]]
-name = "abf"
-preset = "abf"
-[group.sweep]
-alpha_deg = [30.0, 45.0]
-P = [0.01, 0.035]
-"""
+TINY = tiny_campaign('["angle", "stiffness"]')
 
 
 

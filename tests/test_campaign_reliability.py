@@ -24,6 +24,7 @@ from pathlib import Path
 import pytest
 
 from conftest import campaign_args as _args
+from conftest import process_env, tiny_campaign
 from conftest import read_table as _table
 from conftest import write_file as _write
 from rodsim.campaign import executor as ex_mod
@@ -37,18 +38,7 @@ from rodsim.cli.campaign import handle as cmd_campaign
 ROOT = Path(__file__).resolve().parents[1]
 
 # no analyses: the report is the header, failures and store events (no plots, so the tests stay fast)
-TINY = """
-name = "tiny"
-analyses = []
-[numerics]
-nodes = 34
-[[group]]
-name = "abf"
-preset = "abf"
-[group.sweep]
-alpha_deg = [30.0, 45.0]
-P = [0.01, 0.035]
-"""
+TINY = tiny_campaign("[]")
 
 # 8 cases, a few tenths of a second each: room to kill a run in the middle
 EIGHT = TINY.replace('name = "tiny"', 'name = "eight"').replace("P = [0.01, 0.035]",
@@ -63,8 +53,7 @@ EIGHT = TINY.replace('name = "tiny"', 'name = "eight"').replace("P = [0.01, 0.03
 
 
 def _env():
-    return dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
-                OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
+    return process_env(MPLBACKEND="Agg")
 
 
 def _one_line(err: str) -> str:

@@ -15,12 +15,12 @@ from __future__ import annotations
 import json
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from conftest import campaign_args as _args
+from conftest import process_env
 from conftest import read_table as _table
 from conftest import write_file as _write
 from rodsim.campaign import regime
@@ -379,11 +379,7 @@ FOUR = BRANCHES.replace('name = "tinybranch"', 'name = "fourbranches"').replace(
 
 
 def _env():
-    import os
-
-    root = Path(__file__).resolve().parents[1]
-    return dict(os.environ, PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""),
-                OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
+    return process_env(MPLBACKEND="Agg")
 
 
 def _complete_branches(out):
