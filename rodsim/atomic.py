@@ -4,7 +4,7 @@ The content goes to a hidden temporary name in the same directory, is fsynced,
 renamed onto the final name (``os.replace``, atomic on POSIX) and the directory
 is fsynced. On any exception (KeyboardInterrupt included) the temporary file is
 removed and the final name is untouched. Used by the VTK export, the torque
-sweep and the campaign store.
+sweep, the campaign store and the campaign report's figures.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import secrets
 from pathlib import Path
 from typing import Callable
 
-__all__ = ["TMP_PREFIX", "atomic_write", "atomic_write_bytes", "atomic_write_text"]
+__all__ = ["TMP_PREFIX", "atomic_write", "atomic_write_bytes", "atomic_write_text", "atomic_write_png"]
 
 TMP_PREFIX = ".rodsim-tmp-"
 
@@ -56,3 +56,16 @@ def atomic_write_bytes(path, data: bytes) -> Path:
 
 def atomic_write_text(path, text: str) -> Path:
     return atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+def atomic_write_png(path, fig, dpi: int = 110) -> Path:
+    """The matplotlib figure ``fig`` as a PNG at ``path`` (``bbox_inches="tight"``), atomically; then closed."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    out = atomic_write_bytes(path, buf.getvalue())
+    plt.close(fig)
+    return out

@@ -105,20 +105,12 @@ def _pm(v, e):
 
 
 def _figures(prs, out: Path) -> list[Path]:
-    import io
-
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .store import atomic_write_bytes
-
-    def _savefig(fig, path):  # as rodsim.campaign.report (not imported: report will import this module)
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-        atomic_write_bytes(path, buf.getvalue())
-        plt.close(fig)
+    from ..atomic import atomic_write_png
 
     groups = defaultdict(list)
     for a, b in prs:
@@ -141,7 +133,7 @@ def _figures(prs, out: Path) -> list[Path]:
         axs[0].legend(fontsize=7)
         fig.suptitle(f"{g}: RFT and SBT")
         path = out / f"hydrodynamics_{g}.png"
-        _savefig(fig, path)
+        atomic_write_png(path, fig)
         files.append(path)
     return files
 

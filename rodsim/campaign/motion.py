@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_write_png
 from .analysis import alpha_star, rel_err
 
 __all__ = ["motion_rows", "motion_section", "MOTION_COLUMNS"]
@@ -115,17 +116,6 @@ def _plt():
     return plt
 
 
-def _save(fig, path: Path):
-    import io
-
-    from .store import atomic_write_bytes
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    atomic_write_bytes(path, buf.getvalue())
-    _plt().close(fig)
-
-
 def _table(lines, pairs, axis_label, axis):
     other, ofmt = ("alpha_deg", ".4g") if axis == "P" else ("P", ".3g")
     lines.append(f"| preset | {axis_label} | {'alpha [deg]' if axis == 'P' else 'P'} | status axial / free | "
@@ -205,7 +195,7 @@ def motion_section(rows, records: dict, campaign, out: Path, lines: list) -> lis
         Ps = sorted({_g(r["P"], ".3g") for r in ang if not r["theory_only"]})
         fig.suptitle(f"{pre}: axial against free swimming, P = {', '.join(Ps)}")
         name = f"motion_angle_{pre}.png"
-        _save(fig, out / name)
+        atomic_write_png(out / name, fig)
         lines.append(f"### {pre}: against the helix angle\n\n![{pre} axial vs free]({name})\n")
         _table(lines, _pairs(ang, "alpha_deg"), "alpha [deg]", "alpha_deg")
     if star:
@@ -238,7 +228,7 @@ def motion_section(rows, records: dict, campaign, out: Path, lines: list) -> lis
             x.legend(fontsize=8)
         fig.suptitle(f"{pre}: stiffness sweep, alpha = {', '.join(sorted({_g(r['alpha_deg']) for r in st}))} deg")
         name = f"motion_stiffness_{pre}.png"
-        _save(fig, out / name)
+        atomic_write_png(out / name, fig)
         lines.append(f"### {pre}: against the stiffness\n\n![{pre} stiffness, axial vs free]({name})\n")
         _table(lines, _pairs(st, "P"), "P", "P")
         for m in ("axial", "free"):

@@ -8,14 +8,13 @@ it atomically as a PNG. matplotlib (Agg) is imported on first use.
 
 from __future__ import annotations
 
-import io
 import math
 from pathlib import Path
 
 import numpy as np
 
 from ..analysis import _ERR_COL, FLOOR_OF, QUANTITY_LABEL as QLABEL, column as _arr, drive_sign
-from ..store import atomic_write_bytes
+from ...atomic import atomic_write_png
 
 __all__ = ["render"]
 
@@ -35,13 +34,7 @@ def render(spec, out: Path) -> Path:
     ``spec.draw`` is the name of a function here, or a callable ``(**data) -> matplotlib Figure``
     (a section module's own drawing function)."""
     fn = spec.draw if callable(spec.draw) else globals()[spec.draw]
-    fig = fn(**spec.data)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    path = Path(out) / spec.file
-    atomic_write_bytes(path, buf.getvalue())
-    _plt().close(fig)
-    return path
+    return atomic_write_png(Path(out) / spec.file, fn(**spec.data))
 
 
 # ---------------------------------------------------------------- angle sweep
