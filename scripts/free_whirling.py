@@ -39,7 +39,9 @@ def _at(sw0, P, nu, y_prev=None, d_prev=None):
     else:
         st = d_prev.unpack(y_prev)
         y0 = d.pack_state(d.ref.x + st.dX, st.th, y_prev[d_prev.kin_idx] * d_prev.kin_units / d.kin_units)
-    nr = newton_steady(d, y0, max_iter=40)
+    # full Newton: with chord steps (the default reuse) the step from the state at P = 2.51 to 3.17
+    # raised the residual 0.2 -> 5e6 -> 1e21 and diverged; full Newton converges in 6
+    nr = newton_steady(d, y0, max_iter=40, reuse=False)
     if not nr.converged:
         raise RuntimeError(f"Newton failed at P = {P:g}: {nr.message}")
     st = S.assess(d, nr.y)

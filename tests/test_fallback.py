@@ -187,18 +187,18 @@ def test_continuation_full_newton_where_chord_steps_run_out():
 
 
 def test_refined_level_by_continuation_when_newton_from_the_coarser_level_fails():
-    # robustness sweep with --extrapolate: abf 75 deg at 0.8 of its Hopf point (chi 1.2e4), base level 51
-    # nodes (6 per turn): the 51-node state is ~36% of the deformation from the 100-node one (delta z(L)
-    # -3.5e-9 against 3.6e-8 m), outside Newton's radius. The refined level is then found by
-    # continuation in the drive at its own resolution; without the fallback the run fails there.
+    # robustness sweep with --extrapolate: abf 75 deg at 0.8 of its Hopf point (chi 1.2e4), base level 101
+    # nodes: the 101-node state is ~10% of the deformation from the 200-node one, outside Newton's radius.
+    # The refined level is then found by continuation in the drive at its own resolution; without the
+    # fallback the run fails there.
     sw = preset("abf", alpha_deg=75.0).with_P(13.17124232940406)
-    r = S.run(sw, Numerics(nodes=51), theory=False)
+    r = S.run(sw, Numerics(nodes=101), theory=False)
     assert r.status == "steady", r.message
     assert [lv["path"] for lv in r.levels] == ["ida", "newton, then continuation", "newton"]
-    off = S.run(sw, Numerics(nodes=51, fallback=False), theory=False)
+    off = S.run(sw, Numerics(nodes=101, fallback=False), theory=False)
     assert off.status == "not_steady" and "Newton (newton) failed" in off.message
     # the coarse run's extrapolation against the default resolution's, within their error estimates
-    # (estimate/actual measured 0.97 here; the extrapolation's estimates are within [1/3, 10] of the error)
+    # (estimate/actual measured 1.07 here; delta z(L) at the levels 3.60e-8, 4.76e-8, 5.06e-8 m)
     ref = S.run(sw, Numerics(), theory=False)
     assert ref.status == "steady"
     assert abs(r.delta_z_L - ref.delta_z_L) <= 3.0 * (r.error_estimate["delta_z_L"] + ref.error_estimate["delta_z_L"])
