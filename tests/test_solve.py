@@ -182,3 +182,23 @@ def test_settles_by_newton_check_when_ida_noise_holds_the_rate_up():
     assert tight.status == "steady" and "shape rate" in tight.message
     assert r.U == pytest.approx(tight.U, rel=1e-11)
     assert np.max(np.abs(r.x - tight.x)) < 1e-9 * np.max(np.abs(tight.delta_r))
+
+
+def test_newton_update_outside_the_state_space_is_a_failed_update_not_a_crash():
+    # free motion: an iterate whose orientation leaves the chart e_z > 0 makes the residual raise
+    # ValueError (seen in sweep_torque, free abf at 386 nodes near the Hopf point); Newton must end
+    # with converged = False, or (a chord step) refresh its Jacobian, and never propagate the error
+    sw = rodsim.preset("abf", motion="free")
+    dae = SwimmerDAE(sw, Numerics(nodes=34, extrapolate=False))
+    real, calls = dae.residual, []
+
+    def residual(y, yp):
+        calls.append(1)
+        if len(calls) == 2:
+            raise ValueError("the torque direction left the chart e_z > 0 (injected)")
+        return real(y, yp)
+
+    dae.residual = residual
+    nr = newton_steady(dae, dae.initial_state())  # the first update (a fresh Jacobian's) is the one refused
+    assert not nr.converged and "left the state space" in nr.message and "injected" in nr.message
+    assert np.all(np.isfinite(nr.y))

@@ -88,9 +88,16 @@ def newton_steady(dae, y0: np.ndarray, tol: float = 1e-12, max_iter: int = 30, r
         if not fresh and d_norm > REUSE_CONTRACTION * step:
             lu = None  # the chord step does not contract: drop it, refresh the Jacobian at the same y
             continue
+        try:
+            r_new = dae.residual(y + d, zero)
+        except ValueError as e:  # the update left the state's chart (free motion: the orientation, e_z > 0)
+            if not fresh:  # a stale Jacobian's step: refresh it and try again from the same y
+                lu, step = None, math.inf
+                continue
+            return NewtonResult(y, False, k + 1, float(np.max(np.abs(r))), f"Newton: the update left the "
+                                f"state space ({e})", nfact)
         k += 1
-        y = y + d
-        r = dae.residual(y, zero)
+        y, r = y + d, r_new
         prev, step = step, d_norm
         scale = max(1.0, float(np.max(np.abs(y))))
         if step <= tol * scale:
