@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["centreline", "frenet_frame", "transport", "parallel_transport", "bishop_frames"]
+__all__ = ["centreline", "frenet_frame", "transport", "parallel_transport", "bishop_frames", "dot3", "cross3"]
 
 
 def centreline(s, R0, Lam, h, pitch):
@@ -39,19 +39,21 @@ def transport(a, b, v):
     it) or tuples of three components (arrays or :class:`rodsim.rod.jet.Jet`);
     the result has the container type of ``v``.
     """
-    c = _cross3(a, b)
-    ab = _dot3(a, b)
-    k = _dot3(c, v) / (1.0 + ab)
-    cxv = _cross3(c, v)
+    c = cross3(a, b)
+    ab = dot3(a, b)
+    k = dot3(c, v) / (1.0 + ab)
+    cxv = cross3(c, v)
     out = tuple(ab * v[m] + cxv[m] + k * c[m] for m in range(3))
     return np.stack(out) if isinstance(v, np.ndarray) else out
 
 
-def _dot3(a, b):
+def dot3(a, b):
+    """``a . b`` of two vectors given components first (arrays ``(3, ...)`` or 3-tuples)."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _cross3(a, b):
+def cross3(a, b):
+    """``a x b`` of two vectors given components first, as a 3-tuple."""
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 

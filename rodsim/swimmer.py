@@ -51,6 +51,7 @@ from .hydro.rft import RFT
 from .params import Numerics, Swimmer
 from .rod import energy as rod_energy
 from .rod.layout import layout
+from .rod.reference import make_reference
 from .scales import Scales
 
 __all__ = ["SwimmerDAE", "State", "Reported"]
@@ -162,7 +163,7 @@ class SwimmerDAE:
                      swimmer.alpha, free_end=self.FREE_END, phase=self.phase)
         centred_end = lay.centred_end
         self.h, self.s, self.x_clamp, self.x_end, self._mid_ref = lay.h, lay.s, lay.x_clamp, lay.x_end, lay.mid_ref
-        self.ref = rod_energy.make_reference(
+        self.ref = make_reference(
             lay.x, lay.d1, self.EI, sc.stiffness(swimmer.GJ), swimmer.EA * ell / sc.torque
         )
         self.weights = lay.weights

@@ -20,7 +20,7 @@ Per interior node ``i`` (edges ``a = i-1``, ``b = i``)::
 
 and per edge ``E_j = EA (|e_j|/ebar_j - 1)^2 ebar_j / 2``. The natural
 ``kbar1, kbar2, taubar`` are those of the *discrete* reference helix,
-computed by the same code, so the reference carries no elastic force.
+computed by the same formula (:mod:`rodsim.rod.reference`), so the reference carries no elastic force.
 Gradients are closed-form and Hessians their complex-step Jacobians
 (:mod:`rodsim.rod.analytic`, the fast path); :func:`gradient_jet` and
 :func:`hessian_triplets_jet` derive both by forward-mode jets
@@ -30,48 +30,19 @@ fast path is tested against.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from functools import cached_property
-
 import numpy as np
 
 from . import analytic as AN
 from .. import kernels
 from ..helix import transport
 from . import jet as J
+from .reference import RodReference, make_reference  # noqa: F401 - the rod's reference, named here too
 
 __all__ = [
     "RodReference", "make_reference", "bend_twist_strains", "edge_strains", "energy",
     "gradient", "hessian_triplets", "gradient_jet", "hessian_triplets_jet", "couple_gradient", "couple_forces",
     "couple_force_jets",
 ]
-
-
-@dataclass(frozen=True)
-class RodReference:
-    """Stress-free data of the discrete rod (non-dimensional)."""
-
-    x: np.ndarray  # (N, 3) reference nodes
-    tbar: np.ndarray  # (N-1, 3) reference tangents
-    ubar: np.ndarray  # (N-1, 3) reference directors
-    ebar: np.ndarray  # (N-1,) reference edge lengths
-    lbar: np.ndarray  # (N-2,) Voronoi lengths of interior nodes
-    kbar1: np.ndarray  # (N-2,)
-    kbar2: np.ndarray
-    taubar: np.ndarray
-    EI: float
-    GJ: float
-    EA: float
-
-    @property
-    def n_nodes(self) -> int:
-        return self.x.shape[0]
-
-    @cached_property
-    def kernel_args(self) -> tuple:
-        """The reference data as the compiled kernels take it (:mod:`rodsim.kernels.rod`), formed once."""
-        return (np.ascontiguousarray(np.diff(self.x, axis=0)), self.tbar, self.ubar, self.ebar, self.lbar,
-                self.kbar1, self.kbar2, self.taubar, float(self.EI), float(self.GJ), float(self.EA))
 
 
 def _unit(e):
@@ -117,21 +88,6 @@ def edge_strains(ea, eb, tha, thb, tbar_a, ubar_a, tbar_b, ubar_b):
     mref = J.atan2(J.dot(J.cross(w, ub), tb), J.dot(w, ub))
     tau = thb - tha + mref
     return k1, k2, tau
-
-
-def make_reference(x: np.ndarray, u0_hint: np.ndarray, EI: float, GJ: float, EA: float) -> RodReference:
-    """Reference data of the rod whose stress-free shape is the polyline ``x``."""
-    from ..helix import bishop_frames
-
-    tbar, ubar = bishop_frames(x, u0_hint)
-    ebar = np.linalg.norm(np.diff(x, axis=0), axis=1)
-    lbar = 0.5 * (ebar[:-1] + ebar[1:])
-    z = np.zeros(len(x) - 2)
-    k1, k2, tau = bend_twist_strains(
-        _cols(x[:-2]), _cols(x[1:-1]), _cols(x[2:]), z, z,
-        _cols(tbar[:-1]), _cols(ubar[:-1]), _cols(tbar[1:]), _cols(ubar[1:]),
-    )
-    return RodReference(x, tbar, ubar, ebar, lbar, np.asarray(k1), np.asarray(k2), np.asarray(tau), EI, GJ, EA)
 
 
 def _stencil_vars(dX, th):

@@ -64,12 +64,14 @@ def layout(N: int, R0: float, Lam: float, handedness: int, pitch: float, alpha: 
     s_rod = (np.arange(N) - 0.5) * h
     if not centred_end:
         s_rod[-1] = 1.0
-    c, sn = math.cos(phase), math.sin(phase)
-    Rz = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
-    turn = (lambda a: a) if phase == 0.0 else (lambda a: np.asarray(a) @ Rz.T)  # noqa: E731
-    x = turn(centreline(s_rod, *geo))
-    s = np.concatenate([[0.0], s_rod[1:-1], [1.0]]) if centred_end else np.concatenate([[0.0], s_rod[1:]])
+    # the helix's points (nodes, clamp, free end) and the clamp's director, then turned by the phase
+    x, x_clamp, x_end = centreline(s_rod, *geo), centreline(np.zeros(1), *geo), centreline(np.ones(1), *geo)
     d1, _, _ = frenet_frame(np.zeros(1), alpha, Lam, handedness)
+    if phase != 0.0:
+        c, sn = math.cos(phase), math.sin(phase)
+        RzT = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]]).T
+        x, x_clamp, x_end, d1 = x @ RzT, x_clamp @ RzT, x_end @ RzT, d1 @ RzT
+    s = np.concatenate([[0.0], s_rod[1:-1], [1.0]]) if centred_end else np.concatenate([[0.0], s_rod[1:]])
     wt_m, wt_p = np.ones(N), np.ones(N)
     wt_m[0], wt_p[-1] = 0.0, 0.0
     wl_m, wl_p = wt_m.copy(), wt_p.copy()
@@ -79,6 +81,5 @@ def layout(N: int, R0: float, Lam: float, handedness: int, pitch: float, alpha: 
     if centred_end:
         wl_m[-1] = 0.0
         edge_mask[-1] = 0.5
-    return Layout(N=N, h=h, centred_end=centred_end, x=x, s=s, x_clamp=turn(centreline(np.zeros(1), *geo)),
-                  x_end=turn(centreline(np.ones(1), *geo))[0], mid_ref=0.5 * (x[-2] + x[-1]), d1=turn(d1)[0],
-                  weights=(wt_m, wt_p, wl_m, wl_p, edge_mask))
+    return Layout(N=N, h=h, centred_end=centred_end, x=x, s=s, x_clamp=x_clamp, x_end=x_end[0],
+                  mid_ref=0.5 * (x[-2] + x[-1]), d1=d1[0], weights=(wt_m, wt_p, wl_m, wl_p, edge_mask))
