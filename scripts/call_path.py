@@ -132,8 +132,18 @@ def is_data_access(module: str, qualname: str) -> bool:
     return isinstance(attr, (property, functools.cached_property))
 
 
-def stays(order, all_calls: bool = False):
-    """The preorder walk of the first-call tree, merged into stays ``[(module, [functions])]``."""
+#: the code objects of comprehensions: expressions of the function they are written in, not calls
+COMPREHENSIONS = {"<listcomp>", "<dictcomp>", "<setcomp>", "<genexpr>"}
+
+
+def stays(order, all_calls: bool = False, frames: bool = False):
+    """The preorder walk of the first-call tree, merged into stays ``[(module, [functions])]``.
+
+    A comprehension is part of the function it is written in (the interpreter may run it in a frame of
+    its own: CPython 3.11 does for all four kinds, 3.12 inlines three, PEP 709): not a call, but what it
+    calls is. ``frames``: count it as a call, as before this was fixed (the figures then depend on the
+    interpreter and on the syntax: a loop and a list comprehension doing the same gave different counts).
+    """
     children: dict = {}
     roots = []
     for m, name, parent, k in order:
@@ -144,6 +154,10 @@ def stays(order, all_calls: bool = False):
         m, name, k = node
         if not all_calls and is_data_access(m, name):
             return  # and what it called: a property's own calls are data access too
+        if not frames and name.rsplit(".", 1)[-1] in COMPREHENSIONS:
+            for c in children.get(k, ()):
+                walk(c)
+            return
         if seq and seq[-1][0] == m:
             seq[-1][1].append(name)
         else:
@@ -163,6 +177,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-theory", action="store_true")
     ap.add_argument("--list", action="store_true")
     ap.add_argument("--all-calls", action="store_true", help="count property reads and operators as calls too")
+    ap.add_argument("--frames", action="store_true",
+                    help="count comprehensions as calls (the rule before the fix; depends on the interpreter)")
     ap.add_argument("--root", type=Path, default=None, help="the checkout whose rodsim is traced")
     a = ap.parse_args(argv)
     if a.root is not None:
@@ -178,12 +194,13 @@ def main(argv=None) -> int:
     order = trace(lambda: rodsim.run(sw, nu, theory=not a.no_theory))
     # the path of one case starts where rodsim.run (rodsim/solve.py) does
     start = next(i for i, (m, name, _, _) in enumerate(order) if name == "run" and m == "rodsim.solve")
-    seq = stays(order[start:], a.all_calls)
+    seq = stays(order[start:], a.all_calls, a.frames)
     fl = floors()
     mods = [m for m, _ in seq]
     climbs = sum(1 for x, y in zip(mods, mods[1:]) if fl.get(y, 0) > fl.get(x, 0))
     print(f"call path of rodsim.run ({a.preset}{' ' + ' '.join(a.set) if a.set else ''}"
-          f"{', no theory' if a.no_theory else ''}{', all calls' if a.all_calls else ''}): "
+          f"{', no theory' if a.no_theory else ''}{', all calls' if a.all_calls else ''}"
+          f"{', comprehensions as calls' if a.frames else ''}): "
           f"{len(seq)} stays in {len(set(mods))} modules, "
           f"{len(seq) - len(set(mods))} re-entries, {climbs} climbs to a higher floor, "
           f"{sum(len(f) for _, f in seq)} functions")
