@@ -24,6 +24,7 @@ __all__ = [
     "preset",
     "make_swimmer",
     "check_resolution",
+    "resolution",
     "SWIMMER_KEYS",
     "NUMERICS_KEYS",
     "HYDRODYNAMICS",
@@ -602,15 +603,24 @@ def check_resolution(swimmer: Swimmer, numerics: Numerics) -> list[int]:
     6 per turn by up to 20% in delta z(L); below 4 the polygon aliases the
     coils), and the finest level must stay within :data:`MAX_NODES` x 4.
     """
+    Ns, err = resolution(swimmer, numerics)
+    if err is not None:
+        raise err
+    return Ns
+
+
+def resolution(swimmer: Swimmer, numerics: Numerics) -> tuple[list[int], ConfigError | None]:
+    """:func:`check_resolution`'s verdict without raising: the levels' node counts and the error (or ``None``)."""
     Ns = numerics.level_nodes(swimmer)
     per_turn = (Ns[0] - 2) / swimmer.turns
     if per_turn < MIN_INTERVALS_PER_TURN:
         need = int(math.ceil(MIN_INTERVALS_PER_TURN * swimmer.turns - 1e-9)) + 2
-        raise ConfigError("numerics.nodes", Ns[0], f"must be >= {need} for {swimmer.turns:g} turns (at least "
-                          f"{MIN_INTERVALS_PER_TURN} intervals per turn; this gives {per_turn:.3g})")
+        return Ns, ConfigError("numerics.nodes", Ns[0], f"must be >= {need} for {swimmer.turns:g} turns (at least "
+                               f"{MIN_INTERVALS_PER_TURN} intervals per turn; this gives {per_turn:.3g})")
     if Ns[-1] > 4 * MAX_NODES:
-        raise ConfigError("numerics.nodes", Ns[0], f"its finest level has {Ns[-1]} nodes, more than {4 * MAX_NODES}")
-    return Ns
+        return Ns, ConfigError("numerics.nodes", Ns[0],
+                               f"its finest level has {Ns[-1]} nodes, more than {4 * MAX_NODES}")
+    return Ns, None
 
 
 LINEAR_SOLVERS = ("banded", "sparse")

@@ -98,12 +98,15 @@ class Estimate:
         return self.seconds / FAST_MACHINE
 
 
-def estimate(swimmer: Swimmer, numerics: Numerics) -> Estimate:
-    """Memory and time of ``rodsim.run(swimmer, numerics)`` (module docstring)."""
-    from .hydro import model_class
+def estimate(swimmer: Swimmer, numerics: Numerics, nodes=None, sizes=None) -> Estimate:
+    """Memory and time of ``rodsim.run(swimmer, numerics)`` (module docstring); ``nodes``, ``sizes``: the levels'
+    node counts and the model's mobility sizes when already known (:class:`rodsim.plan.Plan`)."""
+    if nodes is None:
+        from .hydro import model_class
 
-    Ns = tuple(numerics.level_nodes(swimmer))
-    nM = [model_class(swimmer.hydrodynamics).mobility_size(swimmer, N) for N in Ns]  # the model says its size
+        nodes = numerics.level_nodes(swimmer)
+        sizes = [model_class(swimmer.hydrodynamics).mobility_size(swimmer, N) for N in nodes]  # the model says
+    Ns, nM = tuple(nodes), list(sizes)
     if max(nM) > 0:  # a dense mobility
         per = [SBT_BYTES * n**2 for n in nM]
         # the finest level's arrays, plus what the coarser levels keep (their mobility caches)
@@ -205,13 +208,14 @@ def _nodes_key(numerics: Numerics):
         "numerics.intervals_per_turn", numerics.intervals_per_turn)
 
 
-def check(swimmer: Swimmer, numerics: Numerics, *, available: tuple | None = None) -> Estimate:
+def check(swimmer: Swimmer, numerics: Numerics, *, available: tuple | None = None, nodes=None,
+          sizes=None) -> Estimate:
     """The :func:`estimate` of a run that fits; :class:`ResourceRefused` (one line) for one that cannot.
 
     ``available``: ``(bytes, source)`` instead of :func:`available_memory` (a campaign checks
-    many cases against one reading).
+    many cases against one reading); ``nodes``, ``sizes``: as :func:`estimate`'s.
     """
-    est = estimate(swimmer, numerics)
+    est = estimate(swimmer, numerics, nodes, sizes)
     levels = "-".join(str(n) for n in (est.nodes if len(est.nodes) < 2 else (est.nodes[0], est.nodes[-1])))
     avail, source = available if available is not None else available_memory()
     if est.memory_bytes > avail:

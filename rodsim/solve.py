@@ -35,11 +35,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import deadline as _deadline
-from .preflight import check as _preflight
-from .hydro import model_class
 from .kernels.warmup import prepare as prepare_kernels
 from .hydro.base import IRREGULAR
-from .params import Numerics, Swimmer, check_resolution
+from .params import Numerics, Swimmer
+from .plan import TRANSIENT_MIN_PER_TURN, Plan
+from .plan import plan as _plan
 from .result import QUANTITIES, Result, assemble, not_computed
 from .status import NOT_STEADY, PATH_COARSE_TRANSIENT, STEADY, UNSTABLE, message
 from .steady import budget as _budget
@@ -55,35 +55,10 @@ __all__ = ["run", "bounded", "steady_levels", "extrapolated", "result_from_level
 #: above this relative round-off of the deformation (:func:`rodsim.steady.ida.shape_roundoff`, base
 #: level) nothing is computed: the shape is the rigid helix to within round-off (docs/stiff_limit.md)
 ROUNDOFF_LIMIT = 0.1
-#: nonlocal drag: the transient runs at half the base resolution when that keeps this many intervals per turn
-TRANSIENT_MIN_PER_TURN = 6
-
-
-def _resolved(swimmer: Swimmer, numerics: Numerics) -> Numerics:
-    """``numerics`` with the hydrodynamics' default ``intervals_per_turn`` filled in (recorded as used)."""
-    if numerics.intervals_per_turn is None:
-        return dataclasses.replace(numerics, intervals_per_turn=numerics.per_turn(swimmer))
-    return numerics
-
-
-def _transient_nodes(swimmer, numerics, N0: int, transient_samples: int):
-    """Nodes of a coarser transient level, or ``None``.
-
-    A nonlocal model's transient residuals cost an O(N^2) assembly and an O(N^3) LU per refresh: at half
-    the base resolution the whole transient costs a third to a half as much, and Newton at the base level
-    converges from it in a few cheap lagged iterations (docs/hydrodynamics.md). Only for a model that
-    declares ``coarse_transient`` (with the lagged mobility); not when the transient itself is the output.
-    """
-    if not model_class(swimmer.hydrodynamics).coarse_transient or not numerics.lagged_mobility or transient_samples:
-        return None
-    Nc = (N0 - 2) // 2 + 2
-    if (N0 - 2) % 2 or (Nc - 2) / swimmer.turns < TRANSIENT_MIN_PER_TURN:
-        return None
-    return Nc
 
 
 def steady_levels(swimmer: Swimmer, numerics: Numerics, *, start=None, deadline: float | None = None,
-                  transient_samples: int = 0, on_step=None):
+                  transient_samples: int = 0, on_step=None, plan: Plan | None = None):
     """Every resolution's steady state: ``(levels, relaxation)``.
 
     ``start=None``: the base level by IDA from the rigid helix (:func:`run`'s path),
@@ -93,8 +68,11 @@ def steady_levels(swimmer: Swimmer, numerics: Numerics, *, start=None, deadline:
     Newton from its own ``y`` (path ``continuation``), a missing level from the
     coarser one. Every level gets its stability verdict; the loop stops at the
     first level that is not steady. ``relaxation`` is ``None`` without IDA.
+    ``plan``: the case's :class:`rodsim.plan.Plan` (its levels' nodes and coarser transient), else made here
+    (without the resource preflight).
     """
-    Ns = check_resolution(swimmer, numerics)
+    plan = plan or _plan(swimmer, numerics, transient_samples=transient_samples, preflight=False)
+    Ns = plan.nodes
     deadline = time.perf_counter() + numerics.wall_time_max if deadline is None else deadline
     b0 = _level.build(swimmer, numerics, Ns[0])
     r_off = shape_roundoff(b0.dae, b0.y_rigid)
@@ -104,7 +82,7 @@ def steady_levels(swimmer: Swimmer, numerics: Numerics, *, start=None, deadline:
     starts = dict(start or [])
     rel = base = None
     if start is None:
-        Nc = _transient_nodes(swimmer, numerics, Ns[0], transient_samples)
+        Nc = plan.transient_nodes
         if Nc is not None:
             # the transient at half the base resolution, then Newton at the base (the transient only has
             # to find the steady state; every reported level is Newton's and checked)
@@ -267,8 +245,9 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, theory: bool = Tr
         case cannot fit in memory or in (many times) its ``wall_time_max``
         (:class:`rodsim.preflight.ResourceRefused`).
     """
-    numerics = _resolved(swimmer, numerics or Numerics())
-    _preflight(swimmer, numerics)
+    # the run resolved once (numerics as used, levels, model, preflight) and passed down as data
+    p = _plan(swimmer, numerics, transient_samples=transient_samples)
+    numerics = p.numerics
     prepare_kernels()  # compiled kernels loaded (or compiled) before the run's clock starts
     t_start = time.perf_counter()
 
@@ -276,7 +255,7 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, theory: bool = Tr
 
     def compute():
         got.append(steady_levels(swimmer, numerics, deadline=t_start + numerics.wall_time_max,
-                                 transient_samples=transient_samples, on_step=on_step))
+                                 transient_samples=transient_samples, on_step=on_step, plan=p))
 
     res = bounded(swimmer, numerics, compute, theory=theory, t_start=t_start)
     if res is not None:  # the steady part's budget ran out: nothing computed

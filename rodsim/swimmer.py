@@ -157,29 +157,27 @@ class SwimmerDAE:
         self.sign_M = math.copysign(1.0, swimmer.torque) if swimmer.mode != "rotation" else 0.0
         self.omega_given = swimmer.rotation_rate * sc.time if swimmer.mode == "rotation" else 0.0
 
+        self.motion = getattr(swimmer, "motion", "axial")
+        self.free = self.motion == "free"
+        self._maps = None
+        self._rigid = None
+        self.nres = 0
+        self.njac = 0
+        # set-up in one pass: the unknowns and the Jacobian's pattern (index data), then the geometry (the
+        # layout and the rod's reference), then the drag model on it
+        self._setup_unknowns(self.FREE_END != "node")
+        self._build_pattern()
         ell = sc.length
         self.phase = float(phase)
         lay = layout(N, swimmer.R0 / ell, swimmer.wavelength / ell, swimmer.handedness, swimmer.pitch / ell,
                      swimmer.alpha, free_end=self.FREE_END, phase=self.phase)
-        centred_end = lay.centred_end
         self.h, self.s, self.x_clamp, self.x_end, self._mid_ref = lay.h, lay.s, lay.x_clamp, lay.x_end, lay.mid_ref
-        self.ref = make_reference(
-            lay.x, lay.d1, self.EI, sc.stiffness(swimmer.GJ), swimmer.EA * ell / sc.torque
-        )
+        self.ref = make_reference(lay.x, lay.d1, self.EI, sc.stiffness(swimmer.GJ), swimmer.EA * ell / sc.torque)
         self.weights = lay.weights
         # the model of swimmer.hydrodynamics; the DAE's RFT is every model's local approximation
         local = RFT(self.zperp, self.rho, self.zr, self.weights, head_radius=self.a, motor=self.mode == "motor",
                     motor_torque=self.sign_M)
         self.hydro = model_class(swimmer.hydrodynamics).build(swimmer, sc, local)
-
-        self.motion = getattr(swimmer, "motion", "axial")
-        self.free = self.motion == "free"
-        self._setup_unknowns(centred_end)
-        self._maps = None
-        self._rigid = None
-        self._build_pattern()
-        self.nres = 0
-        self.njac = 0
 
     def _setup_unknowns(self, centred_end: bool):
         """Index maps of the shape unknowns and of the kinematic block (see the module docstring)."""
@@ -335,10 +333,9 @@ class SwimmerDAE:
         self.nres += 1
         st = self.unpack(y, yp)
         N = self.N
-        g = rod_energy.gradient(self.ref, st.dX, st.th)
         Fn, T, Ft, Tt = self.hydro.loads(st.X, st.Xd, st.thd, st.V, st.Omega)
-        # the couples about the edge tangents also work on the nodes (rod_energy.couple_gradient)
-        Q = rod_energy.couple_forces(self.ref, st.dX, T)
+        # elastic forces, and the couples about the edge tangents working on the nodes (rod_energy.couple_gradient)
+        g, Q = rod_energy.forces(self.ref, st.dX, st.th, T)
         r = np.empty(self.n) if out is None else out
         r[self.pos_idx] = (Fn + Q - g[: 3 * N].reshape(N, 3))[2:]
         r[self.th_idx] = (T - g[3 * N :])[1:]
@@ -428,7 +425,7 @@ class SwimmerDAE:
             add(self.iU, self.iU, dU)
             add(self.iW, self.iW, dW)
             return rows, cols, rate, vals
-        Rh = _head.head_resistance(self.a)
+        Rh = np.zeros((6, 6)) if st is None else _head.head_resistance(self.a)  # the pattern needs no values
         kc = self.kin_cols
         for k in range(6):
             for m in range(6):
@@ -469,12 +466,13 @@ class SwimmerDAE:
     def _pattern(self):
         """Jacobian entries' ``(rows, cols, is_rate)`` in the fixed order of :meth:`_values` (``-1``: clamped)."""
         f2f = self._full2free
-        er, ec = rod_energy.triplet_index(self.N)
-        rows, cols, rate = [f2f[er]], [f2f[ec]], [np.zeros(len(er), dtype=bool)]
         if self._maps is None:
             self._maps = self._stencil_maps()
         (ncols, _, nrate), (ecols, _, erate) = self._maps
         node, edge = self._feeds()
+        br, bc, brate, _ = self._border_entries(None)
+        er, ec = rod_energy.triplet_index(self.N)
+        rows, cols, rate = [f2f[er]], [f2f[ec]], [np.zeros(len(er), dtype=bool)]
         for feeds, cmap, is_rate in ((node, ncols, nrate), (edge, ecols, erate)):
             k = len(is_rate)
             for _, rlist in feeds:
@@ -482,7 +480,6 @@ class SwimmerDAE:
                     rows.append(np.repeat(r, k))
                     cols.append(cmap.ravel())
                     rate.append(np.tile(is_rate, len(r)))
-        br, bc, brate, _ = self._border_entries(None)
         rows.append(np.array(br, dtype=np.int64))
         cols.append(np.array(bc, dtype=np.int64))
         rate.append(np.array(brate, dtype=bool))
@@ -491,22 +488,22 @@ class SwimmerDAE:
     def _values(self, y, yp, parts=False):
         """Jacobian entries' values in the order of :meth:`_pattern` (``parts``: as the list of arrays that concatenate to them)."""
         st = self.unpack(y, yp)
-        # elastic: -Hessian, columns scaled by eps
-        _, _, _, ev = rod_energy.hessian_triplets(self.ref, st.dX, st.th)
-        vals = [-self.eps * ev]
-        # drag: first-order jets over the local variables of each node / edge stencil
         if self._maps is None:
             self._maps = self._stencil_maps()
         (_, nscale, _), (_, escale, _) = self._maps
-        (F, Tq), (T, Tt) = self.hydro.jets(st.X, st.Xd, st.thd, st.V, st.Omega)
-        Qb = rod_energy.couple_force_jets(self.ref, st.dX, T)
-        out = {"F": F, "Tq": Tq, "T": (T,), "Tt": Tt, "Qb": Qb, "Qa": tuple(-q for q in Qb)}
         node, edge = self._feeds()
+        border = self._border_entries(st)[3]
+        # drag: first-order jets over the local variables of each node / edge stencil
+        (F, Tq), (T, Tt) = self.hydro.jets(st.X, st.Xd, st.thd, st.V, st.Omega)
+        # elastic: -Hessian, columns scaled by eps; the couples' forces as jets over the drag stencils
+        ev, Qb = rod_energy.force_jets(self.ref, st.dX, st.th, T)
+        vals = [-self.eps * ev]
+        out = {"F": F, "Tq": Tq, "T": (T,), "Tt": Tt, "Qb": Qb, "Qa": tuple(-q for q in Qb)}
         for feeds, scale in ((node, nscale), (edge, escale)):
             for (name, c), rlist in feeds:
                 g = (out[name][c].g * scale).ravel()
                 vals.extend([g] * len(rlist))
-        vals.append(np.array(self._border_entries(st)[3], dtype=float))
+        vals.append(np.array(border, dtype=float))
         return vals if parts else np.concatenate(vals)
 
     #: the Jacobian's pattern and slot maps per layout (read-only), once a process: 10-20 ms a build

@@ -41,7 +41,7 @@ from .reference import RodReference, make_reference  # noqa: F401 - the rod's re
 __all__ = [
     "RodReference", "make_reference", "bend_twist_strains", "edge_strains", "energy",
     "gradient", "hessian_triplets", "gradient_jet", "hessian_triplets_jet", "couple_gradient", "couple_forces",
-    "couple_force_jets",
+    "couple_force_jets", "forces", "force_jets",
 ]
 
 
@@ -311,3 +311,30 @@ def couple_force_jets(ref: RodReference, dX: np.ndarray, T) -> tuple:
         g[:, 0:3] = -g[:, 3:6]
         out.append(T * J.Jet(G[m].v, g))
     return tuple(out)
+
+
+def forces(ref: RodReference, dX: np.ndarray, th: np.ndarray, T: np.ndarray):
+    """The rod's part of one residual at displacement ``dX`` (N, 3) and twists ``th`` (N-1): the energy's
+    gradient (:func:`gradient`, a full vector) and the nodal forces of the couples ``T`` (N-1,) about the edge
+    tangents (:func:`couple_forces`, (N, 3)), ``(g, Q)``: one call per residual."""
+    g = gradient(ref, dX, th)
+    if np.isrealobj(dX) and np.isrealobj(T) and kernels.compiled():
+        from ..kernels import couple as KC
+
+        return g, KC.forces(ref.kernel_args[0], ref.tbar, np.ascontiguousarray(dX, dtype=float),
+                            np.ascontiguousarray(T, dtype=float))
+    return g, couple_forces(ref, dX, T)
+
+
+def force_jets(ref: RodReference, dX: np.ndarray, th: np.ndarray, T):
+    """The rod's part of one Jacobian: the Hessian values (:func:`hessian_triplets`' ``vals``, its triplet
+    order) and the couples' force jets over the drag stencils' variables (:func:`couple_force_jets`, for the
+    drag jet ``T``), ``(vals, Qb)``: one call per Jacobian."""
+    vals = hessian_triplets(ref, dX, th)[3]
+    if T.H is None and np.isrealobj(T.g) and kernels.compiled():
+        from ..kernels import couple as KC
+
+        v, g = KC.force_jets(ref.kernel_args[0], ref.tbar, np.ascontiguousarray(dX, dtype=float),
+                             np.ascontiguousarray(T.v, dtype=float), np.ascontiguousarray(T.g, dtype=float))
+        return vals, tuple(J.Jet(np.ascontiguousarray(v[:, m]), g[m]) for m in range(3))
+    return vals, couple_force_jets(ref, dX, T)
