@@ -1,6 +1,6 @@
 """One case's run, resolved once before it starts: a :class:`Plan` the driver passes down as data.
 
-:func:`plan` fills in the numerics' default resolution (recorded as used), the node counts of every
+:func:`make_plan` fills in the numerics' default resolution (recorded as used), the node counts of every
 level and their check (:func:`rodsim.params.resolution`), the hydrodynamic model's class and its dense
 mobility size per level (:meth:`rodsim.hydro.base.HydroModel.mobility_size`), the resource preflight
 (:func:`rodsim.preflight.check`: a case that cannot fit is refused before anything runs), and the
@@ -16,9 +16,9 @@ from dataclasses import dataclass
 from .hydro import model_class
 from .params import Numerics, Swimmer, resolution
 from .preflight import Estimate
-from .preflight import check as _preflight
+from .preflight import check
 
-__all__ = ["Plan", "plan", "TRANSIENT_MIN_PER_TURN"]
+__all__ = ["Plan", "make_plan", "TRANSIENT_MIN_PER_TURN"]
 
 #: nonlocal drag: the transient runs at half the base resolution when that keeps this many intervals per turn
 TRANSIENT_MIN_PER_TURN = 6
@@ -29,7 +29,7 @@ class Plan:
     """One case's run: the ``swimmer``, the ``numerics`` as used (``intervals_per_turn`` filled in), every
     level's ``nodes`` (checked), the ``model`` class of ``swimmer.hydrodynamics`` and its ``mobility_sizes``
     per level (0: no dense mobility), the preflight's ``estimate``, and ``transient_nodes``: the nodes of
-    a coarser transient level, or ``None`` (see :func:`plan`)."""
+    a coarser transient level, or ``None`` (see :func:`make_plan`)."""
 
     swimmer: Swimmer
     numerics: Numerics
@@ -40,7 +40,7 @@ class Plan:
     transient_nodes: int | None = None
 
 
-def plan(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples: int = 0,
+def make_plan(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_samples: int = 0,
          preflight: bool = True) -> Plan:
     """The :class:`Plan` of ``rodsim.run(swimmer, numerics)`` (``preflight=False``: without the resource check,
     ``estimate`` then ``None``: a driver that checked its cases itself).
@@ -61,7 +61,7 @@ def plan(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_sample
     nodes, bad = resolution(swimmer, numerics)
     model = model_class(swimmer.hydrodynamics)
     sizes = tuple(model.mobility_size(swimmer, N) for N in nodes)  # the model says its size
-    est = _preflight(swimmer, numerics, nodes=nodes, sizes=sizes) if preflight else None
+    est = check(swimmer, numerics, nodes=nodes, sizes=sizes) if preflight else None
     if bad is not None:
         raise bad
     Nc = None

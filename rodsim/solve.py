@@ -38,8 +38,7 @@ from . import deadline as _deadline
 from .kernels.warmup import prepare as prepare_kernels
 from .hydro.base import IRREGULAR
 from .params import Numerics, Swimmer
-from .plan import TRANSIENT_MIN_PER_TURN, Plan
-from .plan import plan as _plan
+from .plan import TRANSIENT_MIN_PER_TURN, Plan, make_plan
 from .result import QUANTITIES, Result, assemble, not_computed
 from .status import NOT_STEADY, PATH_COARSE_TRANSIENT, STEADY, UNSTABLE, message
 from .steady import budget as _budget
@@ -71,7 +70,7 @@ def steady_levels(swimmer: Swimmer, numerics: Numerics, *, start=None, deadline:
     ``plan``: the case's :class:`rodsim.plan.Plan` (its levels' nodes and coarser transient), else made here
     (without the resource preflight).
     """
-    plan = plan or _plan(swimmer, numerics, transient_samples=transient_samples, preflight=False)
+    plan = plan or make_plan(swimmer, numerics, transient_samples=transient_samples, preflight=False)
     Ns = plan.nodes
     deadline = time.perf_counter() + numerics.wall_time_max if deadline is None else deadline
     b0 = _level.build(swimmer, numerics, Ns[0])
@@ -246,7 +245,7 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, theory: bool = Tr
         (:class:`rodsim.preflight.ResourceRefused`).
     """
     # the run resolved once (numerics as used, levels, model, preflight) and passed down as data
-    p = _plan(swimmer, numerics, transient_samples=transient_samples)
+    p = make_plan(swimmer, numerics, transient_samples=transient_samples)
     numerics = p.numerics
     prepare_kernels()  # compiled kernels loaded (or compiled) before the run's clock starts
     t_start = time.perf_counter()
