@@ -602,13 +602,10 @@ def attractor_lines(res: Result) -> list:
 
 
 def _theory_of(swimmer: Swimmer) -> dict:
-    """:func:`rodsim.theory.summary`, its failure recorded as ``{"error": ...}``."""
+    """:func:`rodsim.theory.summary`, its failure recorded as ``{"error": ...}`` (:func:`rodsim.theory.recorded`)."""
     from . import theory as _theory
 
-    try:
-        return _theory.summary(swimmer)
-    except (ArithmeticError, ValueError) as e:  # the quadrature's SI products out of range
-        return {"error": f"theory not computed: {type(e).__name__}: {e}"}
+    return _theory.recorded(swimmer)
 
 
 def not_computed(swimmer: Swimmer, numerics: Numerics, message: str, *, theory: bool = True,
@@ -620,11 +617,13 @@ def not_computed(swimmer: Swimmer, numerics: Numerics, message: str, *, theory: 
 
 
 def assemble(swimmer: Swimmer, numerics: Numerics, levels, extrapolated, relaxation=None, *, transient=(),
-             theory: bool = True, t_start: float | None = None, attractor=None) -> Result:
+             theory: bool = True, t_start: float | None = None, attractor=None,
+             theory_summary: dict | None = None) -> Result:
     """The :class:`Result` of a case: its ``levels`` (base first), their ``extrapolated`` values
     (:class:`rodsim.solve.Extrapolated`; its ``records`` are ``Result.levels``), the base level's IDA run
     (``relaxation``: its counters and history), the ``transient`` shapes ``[(t_s, x (N, 3))]``, and
-    :func:`rodsim.theory.summary` when ``theory`` (its failure recorded as ``{"error": ...}``).
+    :func:`rodsim.theory.summary` when ``theory`` (its failure recorded as ``{"error": ...}``; ``theory_summary``:
+    that record when the caller made it, :func:`rodsim.theory.recorded`).
     ``wall_time_s`` runs from ``t_start`` (default: the levels' own times).
 
     ``attractor`` (:class:`rodsim.dynamics.Attractor`, past the loss of stability): a periodic one makes
@@ -650,7 +649,7 @@ def assemble(swimmer: Swimmer, numerics: Numerics, levels, extrapolated, relaxat
         counters = dict(t_final=rel.t * sc.time, steps=rel.steps, nfev=rel.counters.nfev, njev=rel.counters.njev,
                         nlu=rel.counters.nlu, shape_rate=rel.rate, rtol_used=rel.rtol,
                         history={"t": np.array(rel.times) * sc.time, "rate": np.array(rel.rates)})
-    th = _theory_of(swimmer) if theory else None
+    th = (theory_summary if theory_summary is not None else _theory_of(swimmer)) if theory else None
     wall = time.perf_counter() - t_start if t_start is not None else sum(lv.wall_time_s for lv in levels)
     return Result(
         swimmer=swimmer, numerics=numerics, status=status, message=msg,

@@ -7,7 +7,7 @@
    engine's pipeline build -> relax -> polish -> stability -> fields (:mod:`rodsim.steady.level`).
    A rod too stiff for double precision ends at once (:data:`ROUNDOFF_LIMIT`); under a model that
    declares ``coarse_transient`` (nonlocal drag) the transient runs at half the base resolution;
-   every steady level then gets its stretching stage (:func:`rodsim.steady.level.stretching`: the
+   every steady level then gets its stretching stage (:func:`rodsim.steady.stretching.stretching`: the
    inextensible limit beside the physical rod, and the steady solve's remaining error);
 2. their extrapolation (:func:`extrapolated`): Richardson per quantity, for ``delta r(s)`` and the
    rigid resistance, with an error estimate (:mod:`rodsim.steady.extrapolate`), or the finest level
@@ -40,9 +40,13 @@ from .hydro.base import IRREGULAR
 from .params import Numerics, Swimmer
 from .plan import TRANSIENT_MIN_PER_TURN, Plan, make_plan
 from .result import QUANTITIES, Result, assemble, not_computed
+from .theory import recorded
 from .status import NOT_STEADY, PATH_COARSE_TRANSIENT, STEADY, UNSTABLE, message
 from .steady import budget as _budget
-from .steady import level as _level
+from .steady.build import build
+from .steady.level import level, roundoff_level
+from .steady.start import relax_from_rigid, start_at
+from .steady.stretching import stretching
 from .steady.budget import ROUNDOFF_SHAPE_ERROR
 from .steady.extrapolate import combine, combine_tail, ladder
 from .steady.fields import positions_SI
@@ -73,11 +77,13 @@ def steady_levels(swimmer: Swimmer, numerics: Numerics, *, start=None, deadline:
     plan = plan or make_plan(swimmer, numerics, transient_samples=transient_samples, preflight=False)
     Ns = plan.nodes
     deadline = time.perf_counter() + numerics.wall_time_max if deadline is None else deadline
-    b0 = _level.build(swimmer, numerics, Ns[0])
+    # each level composed from its stages (steady.build -> steady.start -> steady.level.level), each taking
+    # the one before as data
+    b0 = build(swimmer, numerics, Ns[0])
     r_off = shape_roundoff(b0.dae, b0.y_rigid)
     _deadline.check("while setting up the run")
     if r_off > ROUNDOFF_LIMIT:
-        return [_level.roundoff_level(b0, r_off, ROUNDOFF_LIMIT)], None
+        return [roundoff_level(b0, r_off, ROUNDOFF_LIMIT)], None
     starts = dict(start or [])
     rel = base = None
     if start is None:
@@ -85,10 +91,12 @@ def steady_levels(swimmer: Swimmer, numerics: Numerics, *, start=None, deadline:
         if Nc is not None:
             # the transient at half the base resolution, then Newton at the base (the transient only has
             # to find the steady state; every reported level is Newton's and checked)
-            pre, rel = _level.base_level(swimmer, dataclasses.replace(numerics, nodes=Nc, check_stability=False),
-                                         deadline, 0, on_step)
+            nu_c = dataclasses.replace(numerics, nodes=Nc, check_stability=False)
+            b_c = build(swimmer, nu_c)
+            s_c = relax_from_rigid(b_c, nu_c, deadline, 0, on_step)
+            pre, rel = level(b_c, s_c, nu_c, deadline), s_c.relaxation
             if pre.status == STEADY:
-                cand = _level.newton_level(swimmer, numerics, Ns[0], None, pre, deadline, built=b0)
+                cand = level(b0, start_at(b0, None, pre), numerics, deadline)
                 if cand.status == STEADY:
                     base = dataclasses.replace(
                         cand, path=PATH_COARSE_TRANSIENT.format(nodes=Nc),
@@ -96,20 +104,21 @@ def steady_levels(swimmer: Swimmer, numerics: Numerics, *, start=None, deadline:
                         message=message("coarse_transient", transient=pre.message, coarse=Nc, nodes=Ns[0],
                                         newton=cand.message))
         if base is None:
-            base, rel = _level.base_level(swimmer, dataclasses.replace(numerics, nodes=Ns[0]), deadline,
-                                          transient_samples, on_step, built=b0)
+            nu0 = dataclasses.replace(numerics, nodes=Ns[0])
+            s0 = relax_from_rigid(b0, nu0, deadline, transient_samples, on_step)
+            base, rel = level(b0, s0, nu0, deadline), s0.relaxation
     else:
-        base = _level.newton_level(swimmer, numerics, Ns[0], starts.get(Ns[0]), None, deadline, built=b0)
+        base = level(b0, start_at(b0, starts.get(Ns[0]), None), numerics, deadline)
     levels = [dataclasses.replace(base, roundoff=r_off)]
     for N in Ns[1:] if base.status == STEADY else ():
-        lv = _level.newton_level(swimmer, numerics, N, starts.get(N), levels[-1], deadline)
+        b = build(swimmer, numerics, N)
+        lv = level(b, start_at(b, starts.get(N), levels[-1]), numerics, deadline)
         levels.append(lv)
         if lv.status != STEADY:
             break
     # the inextensible limit beside the physical rod (its error checked on the base level), and each level's
     # steady-solve error: the stretching stage of every steady level
-    levels = [_level.stretching(lv, numerics, check=k == 0) if lv.status == STEADY else lv
-              for k, lv in enumerate(levels)]
+    levels = [stretching(lv, numerics, check=k == 0) if lv.status == STEADY else lv for k, lv in enumerate(levels)]
     return levels, rel
 
 
@@ -300,5 +309,7 @@ def result_from_levels(swimmer: Swimmer, numerics: Numerics, levels, rel=None, *
         transient = [(ts * base.dae.scales.time, positions_SI(base.dae, ys)) for ts, ys in rel.samples]
         if transient_samples and ex.status == STEADY:
             transient.append((rel.t * base.dae.scales.time, base.fields["x"]))
+    # the theory for this swimmer, made here and handed to the assembly as data
+    summary = recorded(swimmer) if theory else None
     return assemble(swimmer, numerics, levels, ex, rel, transient=transient, theory=theory, t_start=t_start,
-                    attractor=attractor)
+                    attractor=attractor, theory_summary=summary)

@@ -172,7 +172,8 @@ class SwimmerDAE:
         lay = layout(N, swimmer.R0 / ell, swimmer.wavelength / ell, swimmer.handedness, swimmer.pitch / ell,
                      swimmer.alpha, free_end=self.FREE_END, phase=self.phase)
         self.h, self.s, self.x_clamp, self.x_end, self._mid_ref = lay.h, lay.s, lay.x_clamp, lay.x_end, lay.mid_ref
-        self.ref = make_reference(lay.x, lay.d1, self.EI, sc.stiffness(swimmer.GJ), swimmer.EA * ell / sc.torque)
+        self.ref = make_reference(lay.x, lay.d1, self.EI, sc.stiffness(swimmer.GJ), swimmer.EA * ell / sc.torque,
+                                  frames=(lay.tbar, lay.ubar))
         self.weights = lay.weights
         # the model of swimmer.hydrodynamics; the DAE's RFT is every model's local approximation
         local = RFT(self.zperp, self.rho, self.zr, self.weights, head_radius=self.a, motor=self.mode == "motor",

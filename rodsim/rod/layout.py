@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..helix import centreline, frenet_frame
+from ..helix import bishop_frames, centreline, frenet_frame
 
 __all__ = ["Layout", "layout"]
 
@@ -38,7 +38,9 @@ class Layout:
 
     ``x`` (N, 3) the reference nodes, ``s`` the reported points' arclengths, ``x_clamp`` (1, 3) the
     clamp point, ``x_end`` (3,) the free end ``r0(L)``, ``mid_ref`` (3,) the reference midpoint of
-    the last edge, ``d1`` (3,) the material director at the clamp, ``weights`` the drag weights.
+    the last edge, ``d1`` (3,) the material director at the clamp, ``weights`` the drag weights, ``tbar``,
+    ``ubar`` (N-1, 3) the reference polyline's tangents and space-parallel directors (Bishop frames from
+    ``d1``: :func:`rodsim.helix.bishop_frames`, the rod's reference frames, :mod:`rodsim.rod.reference`).
     """
 
     N: int
@@ -51,6 +53,8 @@ class Layout:
     mid_ref: np.ndarray
     d1: np.ndarray
     weights: tuple
+    tbar: np.ndarray | None = None
+    ubar: np.ndarray | None = None
 
 
 def layout(N: int, R0: float, Lam: float, handedness: int, pitch: float, alpha: float, *,
@@ -81,5 +85,7 @@ def layout(N: int, R0: float, Lam: float, handedness: int, pitch: float, alpha: 
     if centred_end:
         wl_m[-1] = 0.0
         edge_mask[-1] = 0.5
+    tbar, ubar = bishop_frames(x, d1[0])
     return Layout(N=N, h=h, centred_end=centred_end, x=x, s=s, x_clamp=x_clamp, x_end=x_end[0],
-                  mid_ref=0.5 * (x[-2] + x[-1]), d1=d1[0], weights=(wt_m, wt_p, wl_m, wl_p, edge_mask))
+                  mid_ref=0.5 * (x[-2] + x[-1]), d1=d1[0], weights=(wt_m, wt_p, wl_m, wl_p, edge_mask), tbar=tbar,
+                  ubar=ubar)

@@ -51,10 +51,13 @@ class RodReference:
                 self.kbar1, self.kbar2, self.taubar, float(self.EI), float(self.GJ), float(self.EA))
 
 
-def make_reference(x: np.ndarray, u0_hint: np.ndarray, EI: float, GJ: float, EA: float) -> RodReference:
+def make_reference(x: np.ndarray, u0_hint: np.ndarray, EI: float, GJ: float, EA: float, *,
+                   frames: tuple | None = None) -> RodReference:
     """Reference data of the rod whose stress-free shape is the polyline ``x`` (N, 3); ``u0_hint`` (3,): a
-    vector not parallel to the first edge (its part normal to it is the first director)."""
-    tbar, ubar = bishop_frames(x, u0_hint)
+    vector not parallel to the first edge (its part normal to it is the first director). ``frames``: the
+    polyline's ``(tbar, ubar)`` when known (:class:`rodsim.rod.layout.Layout`), else
+    :func:`rodsim.helix.bishop_frames` of ``x`` from ``u0_hint``."""
+    tbar, ubar = bishop_frames(x, u0_hint) if frames is None else frames
     ebar = np.linalg.norm(np.diff(x, axis=0), axis=1)
     lbar = 0.5 * (ebar[:-1] + ebar[1:])
     z = np.zeros(len(x) - 2)

@@ -4,8 +4,9 @@ One level is a pipeline (:mod:`.level`): build -> relax -> polish -> stability -
 stage a function returning a typed outcome (``status`` from :mod:`rodsim.status`, ``message`` from
 its ``MESSAGES``, ``success``). The pieces:
 
-* :mod:`.level` - the pipeline of one level (:func:`~.level.build`, :func:`~.level.relax_from_rigid`,
-  :func:`~.level.start_at`, :func:`~.level.polish`, :func:`~.level.level`) and :class:`~.level.Level`;
+* :mod:`.level` - the pipeline of one level (:func:`~.level.polish`, :func:`~.level.level`) and
+  :class:`~.level.Level`, its stages :mod:`.build` (:func:`~.build.build`), :mod:`.start`
+  (:func:`~.start.relax_from_rigid`, :func:`~.start.start_at`), :mod:`.stretching`;
 * :mod:`.ida` - IDA with guarded callbacks and the one step loop (:func:`relax`);
 * :mod:`.newton` - Newton on the steady equations (:func:`newton_steady`; Newton-Krylov for a model
   whose exact Jacobian is an operator);

@@ -54,6 +54,7 @@ def steady_fields(dae, y) -> dict:
     sc = dae.scales
     st = dae.unpack(y)
     Xr, th, U, w = st.X, st.th, st.U, st.w
+    sc_now = screw(st.V, st.Omega, st.n)
     Fr, T, Ft, Tt = dae.hydro.loads(Xr, np.zeros_like(Xr), np.zeros(dae.N - 1), st.V, st.Omega)
     Fz, Tz = Ft[2], Tt[2]
     # reported points: the clamp point s = 0 (no load of its own) and nodes 1..
@@ -68,7 +69,6 @@ def steady_fields(dae, y) -> dict:
         w_head = dae.hydro.head_rate(Xr, U, w) * sc.rate
     else:
         w_head = w * sc.rate
-    sc_now = screw(st.V, st.Omega, st.n)
     if dae.free:
         rg = dae.rigid_free()
         sc_0 = screw(rg["V"], rg["Omega"], rg["n"])

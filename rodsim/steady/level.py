@@ -1,172 +1,52 @@
 """One level of the steady engine, as a pipeline: build -> relax -> polish -> stability -> fields -> stretching.
 
-Each stage is a function returning a typed outcome that carries ``status`` (a word of
-:mod:`rodsim.status`), ``message`` (from :data:`rodsim.status.MESSAGES`) and ``success``:
+Each stage is a function of its own module returning a typed outcome that carries ``status`` (a word of
+:mod:`rodsim.status`), ``message`` (from :data:`rodsim.status.MESSAGES`) and ``success``; each takes the
+outcomes before it as data:
 
-* :func:`build` -> :class:`Built`: the DAE at one resolution and its rigid kinematics;
-* relax -> :class:`Start`: where Newton starts. :func:`relax_from_rigid` steps the DAE with IDA
-  from the rigid helix (:func:`rodsim.steady.ida.relax`) and, when time stepping ends without a
-  steady state, runs the fallback (:func:`rodsim.steady.fallback.continuation`, issue 17);
-  :func:`start_at` starts from a given state, the interpolated coarser level
-  (:func:`rodsim.steady.extrapolate.interpolate_state`) or the rigid helix, without time stepping;
-* :func:`polish` -> :class:`Polished`: Newton on the steady equations (after time stepping, the
+* build (:mod:`rodsim.steady.build`) -> :class:`~rodsim.steady.build.Built`: the DAE at one resolution,
+  its rigid kinematics and state, its relaxation time;
+* relax (:mod:`rodsim.steady.start`) -> :class:`~rodsim.steady.start.Start`: where Newton starts.
+  :func:`~rodsim.steady.start.relax_from_rigid` steps the DAE with IDA from the rigid helix (and the
+  fallback when time stepping ends without a steady state); :func:`~rodsim.steady.start.start_at` starts
+  from a given state, the interpolated coarser level or the rigid helix, without time stepping;
+* :func:`polish` (here) -> :class:`Polished`: Newton on the steady equations (after time stepping, the
   cross-check of ``U``; from a Newton start, the level's solve, with continuation in the drive at
   this resolution when Newton from the interpolated coarser level fails);
 * :func:`rodsim.steady.stability.verdict` -> :class:`~rodsim.steady.stability.Verdict`;
 * :func:`rodsim.steady.fields.steady_fields` (SI fields) and the rigid resistance
   (:func:`rodsim.hydro.resistance.rigid_resistance`);
-* :func:`stretching` -> :class:`Level`: a steady level's inextensible limit ``EA -> infinity``
-  (:mod:`rodsim.steady.inextensible`, issue 24) beside its physical state (``swimmer.stretching``
-  says which is reported, ``fields_other`` holds the other) and its steady solve's remaining error
-  (``time_tolerance``), the terms of the error budget (:mod:`rodsim.steady.budget`).
+* stretching (:func:`rodsim.steady.stretching.stretching`) -> :class:`Level`: a steady level's
+  inextensible limit ``EA -> infinity`` (:mod:`rodsim.steady.inextensible`, issue 24) beside its physical
+  state (``swimmer.stretching`` says which is reported, ``fields_other`` holds the other) and its steady
+  solve's remaining error (``time_tolerance``), the terms of the error budget (:mod:`rodsim.steady.budget`).
 
-:func:`level` runs polish, stability and fields on a built DAE and its start, and returns the
-:class:`Level`; :mod:`rodsim.solve` composes the levels of one case (and runs :func:`stretching` on
-each steady one). A time-dependent driver can call each stage on its own.
+:func:`level` runs polish, stability and fields on a build and its start, and returns the
+:class:`Level`; :mod:`rodsim.solve` composes the stages of the levels of one case (:func:`base_level` and
+:func:`newton_level` are the same compositions for one level). A time-dependent driver can call each
+stage on its own.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import deadline as _deadline
-from ..hydro.base import OPERATOR
 from ..hydro.resistance import rigid_resistance
-from ..status import NOT_STEADY, PATH_CONTINUATION, PATH_IDA, PATH_NEWTON, PATH_NEWTON_CONTINUATION, PATH_NONE
-from ..status import STEADY, message
+from ..status import NOT_STEADY, PATH_NEWTON_CONTINUATION, PATH_NONE, STEADY, message
 from ..swimmer import SwimmerDAE
-from .extrapolate import interpolate_state
+from .build import Built, build, rigid_state
 from .fallback import continuation
-from . import inextensible as inx
-from .fields import kinematic_fields, steady_fields
-from .ida import Relaxation, relax
-from .newton import NewtonResult, newton_steady
-from .relax import relaxation_time
+from .fields import steady_fields
+from .newton import newton_steady
 from .stability import verdict
+from .start import FALLBACK_WALL_SHARE, Start, relax_from_rigid, start_at
 
 __all__ = ["Built", "build", "Start", "relax_from_rigid", "start_at", "Polished", "polish", "Level", "level",
-           "roundoff_level", "base_level", "newton_level", "stretching", "quantities", "FALLBACK_WALL_SHARE"]
-
-#: share of the time left reserved for the fallback: time stepping stops at the rest
-FALLBACK_WALL_SHARE = 0.25
-
-
-# --- build ----------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Built:
-    """The build stage's outcome: the DAE, the rigid helix's kinematics (SI), when building began, and the
-    rigid helix's state ``y_rigid`` (:meth:`~rodsim.swimmer.SwimmerDAE.initial_state` at full drive: the
-    round-off check and a Newton start from the rigid helix read it here)."""
-
-    dae: SwimmerDAE
-    U0: float
-    omega0: float
-    t0: float
-    status: str = STEADY
-    message: str = ""
-    y_rigid: np.ndarray | None = None
-
-    @property
-    def success(self) -> bool:
-        return True
-
-
-def build(swimmer, numerics, nodes: int | None = None) -> Built:
-    """The :class:`~rodsim.swimmer.SwimmerDAE` of ``swimmer`` (``nodes``: the resolution, else ``numerics``')."""
-    t0 = time.perf_counter()
-    dae = SwimmerDAE(swimmer, numerics if nodes is None else dataclasses.replace(numerics, nodes=nodes))
-    _deadline.check("while setting up the run")
-    y_rigid = dae.initial_state(1.0)
-    U0, w0 = dae.rigid_kinematics()
-    return Built(dae, U0 * dae.scales.speed, w0 * dae.scales.rate, t0, y_rigid=y_rigid)
-
-
-def _rigid_state(built: Built) -> np.ndarray:
-    return built.dae.initial_state(1.0) if built.y_rigid is None else built.y_rigid.copy()
-
-
-# --- relax ----------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Start:
-    """The relax stage's outcome: the state ``y`` a level's Newton starts from, its status and how it was reached.
-
-    ``relaxation``: the time stepping (:func:`relax_from_rigid`), else ``None``; ``newton``: IDA's
-    near-steady Newton that ended it (the polish reuses it); ``fallback``: the fallback's record;
-    ``iterations``: Newton iterations spent so far; ``refinable``: a failed Newton from here may be
-    retried by continuation in the drive (a refined level started from the coarser one).
-    """
-
-    y: np.ndarray
-    status: str
-    message: str
-    path: str
-    relaxation: Relaxation | None = None
-    newton: NewtonResult | None = None
-    fallback: dict = field(default_factory=dict)
-    iterations: int = 0
-    refinable: bool = False
-
-    @property
-    def success(self) -> bool:
-        return self.status == STEADY
-
-
-def relax_from_rigid(built: Built, numerics, deadline: float, transient_samples: int = 0, on_step=None) -> Start:
-    """IDA from the rigid helix with the torque switched on at ``t = 0`` until the co-moving shape is steady
-    (``numerics.steady_tol``); the fallback when it ends otherwise (unless at a ``t_max`` the user set).
-
-    The fallback's share of the time left (:data:`FALLBACK_WALL_SHARE`) is reserved, so that IDA and the
-    fallback together keep ``wall_time_max``.
-    """
-    dae = built.dae
-    sc = dae.scales
-    t_relax = relaxation_time(dae)
-    _deadline.check("while setting up the run")
-    t_max = numerics.t_max / sc.time if numerics.t_max is not None else 200.0 * t_relax
-    t_on = numerics.ramp_time * t_relax
-
-    def ramp(tt):
-        return 1.0 if t_on == 0.0 else -math.expm1(-tt / t_on)
-
-    y0 = dae.initial_state(ramp(0.0))
-    now = time.perf_counter()
-    ida_deadline = now + (1.0 - FALLBACK_WALL_SHARE) * (deadline - now) if numerics.fallback else deadline
-    rel = relax(dae, numerics, y0, t_max=t_max, deadline=ida_deadline, rate_tol=numerics.steady_tol,
-                drive=ramp if t_on else None, transient_samples=transient_samples, on_step=on_step,
-                time_unit=sc.time)
-    iterations = rel.newton.iterations if rel.newton is not None else 0
-    # issue 17: every end of time stepping without a steady state but a t_max the user set -> the fallback
-    if not numerics.fallback or rel.status == STEADY or (rel.reason == "t_max" and numerics.t_max is not None):
-        return Start(rel.y, rel.status, rel.message, PATH_IDA, rel, rel.newton, {}, iterations)
-    fb, record = continuation(dae, numerics.newton_tol, deadline, y_guess=rel.y, ida_status=rel.status,
-                              ida_message=rel.message)
-    iterations += fb.newton_iterations
-    if not fb.converged:
-        return Start(rel.y, rel.status, message("fallback_failed", ida=rel.message, fallback=fb.message), PATH_IDA,
-                     rel, rel.newton, record, iterations)
-    # how far time stepping had come: max|q_ida - q*| / max|q*|
-    q_star = fb.y[dae.pos_idx]
-    record["ida_distance"] = float(np.max(np.abs(rel.y[dae.pos_idx] - q_star))) / max(
-        float(np.max(np.abs(q_star))), 1e-300)
-    # the fallback's state is polished afresh (not IDA's near-steady Newton)
-    return Start(fb.y, STEADY, message("fallback_found", fallback=fb.message, status=rel.status, ida=rel.message),
-                 fb.path, rel, None, record, iterations)
-
-
-def start_at(built: Built, y_start=None, coarse: "Level | None" = None) -> Start:
-    """A level without time stepping: from ``y_start`` (path ``continuation``), from the ``coarse`` level
-    interpolated (path ``newton``; refinable), or from the rigid helix (path ``newton``)."""
-    dae = built.dae
-    if y_start is not None:
-        return Start(np.array(y_start, float), STEADY, "", PATH_CONTINUATION)
-    if coarse is not None:
-        return Start(interpolate_state(coarse.dae, coarse.y, dae), STEADY, "", PATH_NEWTON, refinable=True)
-    return Start(_rigid_state(built), STEADY, "", PATH_NEWTON)
+           "roundoff_level", "base_level", "newton_level", "quantities", "FALLBACK_WALL_SHARE"]
 
 
 # --- polish ---------------------------------------------------------------------------------
@@ -364,7 +244,7 @@ def roundoff_level(built: Built, roundoff: float, limit: float) -> Level:
     computed (NaN, null in the JSON) rather than reported as noise.
     """
     dae = built.dae
-    y = _rigid_state(built)
+    y = rigid_state(built)
     fields = steady_fields(dae, y)
     for k in ("U", "omega", "omega_head", "U_mean", "wobble_angle_deg", "orbit_radius", "torque_applied",
               "force_applied"):
@@ -392,57 +272,3 @@ def newton_level(swimmer, numerics, N: int, y_start, coarse: Level | None, deadl
     return level(b, start_at(b, y_start, coarse), numerics, deadline)
 
 
-# --- stretching -----------------------------------------------------------------------------
-def stretching(lv: Level, numerics, check: bool) -> Level:
-    """A steady level with its inextensible limit and its steady solve's remaining error (issue 24).
-
-    The limit ``EA -> infinity`` by the tangent in ``1/EA`` (:func:`rodsim.steady.inextensible.tangent_limit`,
-    one linear solve with the steady state's Jacobian); ``stretching = "inextensible"`` makes it the
-    level's ``fields`` and keeps the physical ones in ``fields_other`` (and the reverse for
-    ``"physical"``: the limit is then the model term of the error budget). ``check``: measure the
-    tangent's own error (one Newton solve at 10 EA; the base level of an inextensible run).
-    ``time_tolerance``: the change of every quantity under one more Newton update.
-
-    A model whose exact Jacobian is an operator (nonlocal drag: its loads at a new shape cost an
-    assembly and an LU) gets the loads only for the reported fields (the limit when it is the model);
-    its terms take the kinematics and the shape (:func:`~rodsim.steady.fields.kinematic_fields`), and
-    the Newton update's size is bounded by the local preconditioner
-    (:func:`~rodsim.steady.inextensible.local_bound_solver`) instead of a Krylov solve.
-    """
-    dae, y = lv.dae, lv.y
-    solver = inx.jacobian_solver(dae, y, lv.operator)
-    if solver is None:
-        return dataclasses.replace(lv, stretch_message=message("stretching_singular"))
-    y_inf = inx.tangent_limit(dae, y, solver)
-    inext = dae.swimmer.stretching == "inextensible"
-    dense = dae.hydro.jacobian == OPERATOR
-    bound = inx.local_bound_solver(dae, y) if dense else None
-    d = inx.newton_correction(dae, y, bound if bound is not None else solver)
-
-    def fields_of(y_):
-        return kinematic_fields(dae, y_, lv.fields) if dense else steady_fields(dae, y_)
-
-    phys = lv.fields
-    lim = steady_fields(dae, y_inf) if inext or not dense else fields_of(y_inf)
-    q0 = lv.quantities(phys)
-    f1 = fields_of(y + d)
-    q1 = lv.quantities(f1)
-    tol = {k: float(np.max(np.abs(np.asarray(q1[k], float) - np.asarray(q0[k], float)))) for k in q0}
-    tol["delta_r"] = float(np.max(np.abs(d[dae.pos_idx]))) * dae.eps * dae.scales.length
-    if dae.held:
-        tol["force_applied"] = abs(f1["force_applied"] - phys["force_applied"])
-    if not inext:
-        return dataclasses.replace(lv, fields_other=lim, time_tolerance=tol)
-    err, msg = None, ""
-    if check:
-        def qs(dae_, y_):
-            f = kinematic_fields(dae_, y_, lim) if dense else steady_fields(dae_, y_)
-            out = quantities(f, lv.U0, lv.omega0)
-            out["delta_r"] = f["dr"]
-            if dae_.held:
-                out["force_applied"] = f["force_applied"]
-            return out
-
-        err, msg = inx.tangent_error(dae.swimmer, dae.numerics, dae, y, y_inf, qs, newton_tol=numerics.newton_tol)
-    return dataclasses.replace(lv, fields=lim, fields_other=phys, time_tolerance=tol, stretch_error=err,
-                               stretch_message=msg)

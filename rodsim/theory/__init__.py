@@ -35,6 +35,7 @@ __all__ = [
     "first_order_helix",
     "helix_curve",
     "summary",
+    "recorded",
     "first_order_shape",
     "closed_form_shape",
 ]
@@ -111,6 +112,14 @@ def summary(swimmer, *, panels_per_turn: int = _PANELS_PER_TURN, order: int = _O
         delta_U_small_head_corrected=co.dU_small_head,
     )
     return out
+
+
+def recorded(swimmer) -> dict:
+    """:func:`summary`, its failure recorded as ``{"error": ...}`` (what a :class:`rodsim.result.Result` carries)."""
+    try:
+        return summary(swimmer)
+    except (ArithmeticError, ValueError) as e:  # the quadrature's SI products out of range
+        return {"error": f"theory not computed: {type(e).__name__}: {e}"}
 
 
 def _prescribed(sw):
