@@ -40,7 +40,6 @@ from .hydro.base import IRREGULAR
 from .params import Numerics, Swimmer
 from .plan import TRANSIENT_MIN_PER_TURN, Plan, make_plan
 from .result import QUANTITIES, Result, assemble, not_computed
-from .theory import recorded
 from .status import NOT_STEADY, PATH_COARSE_TRANSIENT, STEADY, UNSTABLE, message
 from .steady import budget as _budget
 from .steady.build import build
@@ -309,7 +308,9 @@ def result_from_levels(swimmer: Swimmer, numerics: Numerics, levels, rel=None, *
         transient = [(ts * base.dae.scales.time, positions_SI(base.dae, ys)) for ts, ys in rel.samples]
         if transient_samples and ex.status == STEADY:
             transient.append((rel.t * base.dae.scales.time, base.fields["x"]))
-    # the theory for this swimmer, made here and handed to the assembly as data
+    # the theory for this swimmer, made here and handed to the assembly as data (imported when used, as before)
+    from .theory import recorded
+
     summary = recorded(swimmer) if theory else None
     return assemble(swimmer, numerics, levels, ex, rel, transient=transient, theory=theory, t_start=t_start,
                     attractor=attractor, theory_summary=summary)
