@@ -88,7 +88,7 @@ def compare(old, new, path="", out=None, floor=0.0):
             if k not in old or k not in new:
                 out.append((f"{path}.{k} ({'added' if k not in old else 'missing'})", None))
                 continue
-            if k in ESTIMATES and isinstance(old[k], dict):
+            if k in ESTIMATES and isinstance(old[k], dict) and isinstance(new[k], dict):
                 ref = old.get(ESTIMATES[k]) if ESTIMATES[k] else old
                 for q in sorted(set(old[k]) | set(new[k])):
                     if q not in old[k] or q not in new[k]:
