@@ -6,7 +6,9 @@ case takes through the code (a function already passed is not walked again, so l
 residual callbacks count once). Consecutive functions of one module are one *stay*; the path is the
 sequence of stays. Control flow only: reading a property (``Swimmer.L``), an operator of a value
 type (``Jet.__mul__``) and a module's import-time code are data access, not a call on the path, and
-are left out with what they call (``--all-calls`` keeps them); constructors are calls. Printed:
+are left out with what they call (``--all-calls`` keeps them); constructors are calls; a comprehension is
+part of the function it is written in, what it calls is walked (``--frames``: counted as a call, the former
+rule). Printed:
 
 * ``stays``, ``modules`` (distinct);
 * ``re-entries``: stays in a module the path had already left (``stays - modules``);
@@ -16,7 +18,7 @@ are left out with what they call (``--all-calls`` keeps them); constructors are 
 
 Usage::
 
-    python scripts/call_path.py [--preset abf] [--set key=value ...] [--no-theory] [--list] [--all-calls]
+    python scripts/call_path.py [--preset abf] [--set key=value ...] [--no-theory] [--list] [--all-calls] [--frames]
                                 [--root CHECKOUT]
 
 The default case is ``rodsim run`` of the abf preset (default numerics, theory attached). ``--root``
