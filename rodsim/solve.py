@@ -7,7 +7,7 @@
    engine's pipeline build -> relax -> polish -> stability -> fields (:mod:`rodsim.steady.level`).
    A rod too stiff for double precision ends at once (:data:`ROUNDOFF_LIMIT`); under a model that
    declares ``coarse_transient`` (nonlocal drag) the transient runs at half the base resolution;
-   every steady level then gets its stretching stage (:func:`rodsim.steady.level.stretching`: the
+   every steady level then gets its stretching stage (:func:`rodsim.steady.stretching.stretching`: the
    inextensible limit beside the physical rod, and the steady solve's remaining error);
 2. their extrapolation (:func:`extrapolated`): Richardson per quantity, for ``delta r(s)`` and the
    rigid resistance, with an error estimate (:mod:`rodsim.steady.extrapolate`), or the finest level
@@ -35,15 +35,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import deadline as _deadline
-from .preflight import check as _preflight
-from .hydro import model_class
 from .kernels.warmup import prepare as prepare_kernels
 from .hydro.base import IRREGULAR
-from .params import Numerics, Swimmer, check_resolution
+from .params import Numerics, Swimmer
+from .plan import TRANSIENT_MIN_PER_TURN, Plan, make_plan
 from .result import QUANTITIES, Result, assemble, not_computed
 from .status import NOT_STEADY, PATH_COARSE_TRANSIENT, STEADY, UNSTABLE, message
 from .steady import budget as _budget
-from .steady import level as _level
+from .steady.build import build
+from .steady.level import level, roundoff_level
+from .steady.start import relax_from_rigid, start_at
+from .steady.stretching import stretching
 from .steady.budget import ROUNDOFF_SHAPE_ERROR
 from .steady.extrapolate import combine, combine_tail, ladder
 from .steady.fields import positions_SI
@@ -55,35 +57,10 @@ __all__ = ["run", "bounded", "steady_levels", "extrapolated", "result_from_level
 #: above this relative round-off of the deformation (:func:`rodsim.steady.ida.shape_roundoff`, base
 #: level) nothing is computed: the shape is the rigid helix to within round-off (docs/stiff_limit.md)
 ROUNDOFF_LIMIT = 0.1
-#: nonlocal drag: the transient runs at half the base resolution when that keeps this many intervals per turn
-TRANSIENT_MIN_PER_TURN = 6
-
-
-def _resolved(swimmer: Swimmer, numerics: Numerics) -> Numerics:
-    """``numerics`` with the hydrodynamics' default ``intervals_per_turn`` filled in (recorded as used)."""
-    if numerics.intervals_per_turn is None:
-        return dataclasses.replace(numerics, intervals_per_turn=numerics.per_turn(swimmer))
-    return numerics
-
-
-def _transient_nodes(swimmer, numerics, N0: int, transient_samples: int):
-    """Nodes of a coarser transient level, or ``None``.
-
-    A nonlocal model's transient residuals cost an O(N^2) assembly and an O(N^3) LU per refresh: at half
-    the base resolution the whole transient costs a third to a half as much, and Newton at the base level
-    converges from it in a few cheap lagged iterations (docs/hydrodynamics.md). Only for a model that
-    declares ``coarse_transient`` (with the lagged mobility); not when the transient itself is the output.
-    """
-    if not model_class(swimmer.hydrodynamics).coarse_transient or not numerics.lagged_mobility or transient_samples:
-        return None
-    Nc = (N0 - 2) // 2 + 2
-    if (N0 - 2) % 2 or (Nc - 2) / swimmer.turns < TRANSIENT_MIN_PER_TURN:
-        return None
-    return Nc
 
 
 def steady_levels(swimmer: Swimmer, numerics: Numerics, *, start=None, deadline: float | None = None,
-                  transient_samples: int = 0, on_step=None):
+                  transient_samples: int = 0, on_step=None, plan: Plan | None = None):
     """Every resolution's steady state: ``(levels, relaxation)``.
 
     ``start=None``: the base level by IDA from the rigid helix (:func:`run`'s path),
@@ -93,25 +70,32 @@ def steady_levels(swimmer: Swimmer, numerics: Numerics, *, start=None, deadline:
     Newton from its own ``y`` (path ``continuation``), a missing level from the
     coarser one. Every level gets its stability verdict; the loop stops at the
     first level that is not steady. ``relaxation`` is ``None`` without IDA.
+    ``plan``: the case's :class:`rodsim.plan.Plan` (its levels' nodes and coarser transient), else made here
+    (without the resource preflight).
     """
-    Ns = check_resolution(swimmer, numerics)
+    plan = plan or make_plan(swimmer, numerics, transient_samples=transient_samples, preflight=False)
+    Ns = plan.nodes
     deadline = time.perf_counter() + numerics.wall_time_max if deadline is None else deadline
-    b0 = _level.build(swimmer, numerics, Ns[0])
+    # each level composed from its stages (steady.build -> steady.start -> steady.level.level), each taking
+    # the one before as data
+    b0 = build(swimmer, numerics, Ns[0])
     r_off = shape_roundoff(b0.dae, b0.y_rigid)
     _deadline.check("while setting up the run")
     if r_off > ROUNDOFF_LIMIT:
-        return [_level.roundoff_level(b0, r_off, ROUNDOFF_LIMIT)], None
+        return [roundoff_level(b0, r_off, ROUNDOFF_LIMIT)], None
     starts = dict(start or [])
     rel = base = None
     if start is None:
-        Nc = _transient_nodes(swimmer, numerics, Ns[0], transient_samples)
+        Nc = plan.transient_nodes
         if Nc is not None:
             # the transient at half the base resolution, then Newton at the base (the transient only has
             # to find the steady state; every reported level is Newton's and checked)
-            pre, rel = _level.base_level(swimmer, dataclasses.replace(numerics, nodes=Nc, check_stability=False),
-                                         deadline, 0, on_step)
+            nu_c = dataclasses.replace(numerics, nodes=Nc, check_stability=False)
+            b_c = build(swimmer, nu_c)
+            s_c = relax_from_rigid(b_c, nu_c, deadline, 0, on_step)
+            pre, rel = level(b_c, s_c, nu_c, deadline), s_c.relaxation
             if pre.status == STEADY:
-                cand = _level.newton_level(swimmer, numerics, Ns[0], None, pre, deadline, built=b0)
+                cand = level(b0, start_at(b0, None, pre), numerics, deadline)
                 if cand.status == STEADY:
                     base = dataclasses.replace(
                         cand, path=PATH_COARSE_TRANSIENT.format(nodes=Nc),
@@ -119,20 +103,21 @@ def steady_levels(swimmer: Swimmer, numerics: Numerics, *, start=None, deadline:
                         message=message("coarse_transient", transient=pre.message, coarse=Nc, nodes=Ns[0],
                                         newton=cand.message))
         if base is None:
-            base, rel = _level.base_level(swimmer, dataclasses.replace(numerics, nodes=Ns[0]), deadline,
-                                          transient_samples, on_step, built=b0)
+            nu0 = dataclasses.replace(numerics, nodes=Ns[0])
+            s0 = relax_from_rigid(b0, nu0, deadline, transient_samples, on_step)
+            base, rel = level(b0, s0, nu0, deadline), s0.relaxation
     else:
-        base = _level.newton_level(swimmer, numerics, Ns[0], starts.get(Ns[0]), None, deadline, built=b0)
+        base = level(b0, start_at(b0, starts.get(Ns[0]), None), numerics, deadline)
     levels = [dataclasses.replace(base, roundoff=r_off)]
     for N in Ns[1:] if base.status == STEADY else ():
-        lv = _level.newton_level(swimmer, numerics, N, starts.get(N), levels[-1], deadline)
+        b = build(swimmer, numerics, N)
+        lv = level(b, start_at(b, starts.get(N), levels[-1]), numerics, deadline)
         levels.append(lv)
         if lv.status != STEADY:
             break
     # the inextensible limit beside the physical rod (its error checked on the base level), and each level's
     # steady-solve error: the stretching stage of every steady level
-    levels = [_level.stretching(lv, numerics, check=k == 0) if lv.status == STEADY else lv
-              for k, lv in enumerate(levels)]
+    levels = [stretching(lv, numerics, check=k == 0) if lv.status == STEADY else lv for k, lv in enumerate(levels)]
     return levels, rel
 
 
@@ -267,8 +252,9 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, theory: bool = Tr
         case cannot fit in memory or in (many times) its ``wall_time_max``
         (:class:`rodsim.preflight.ResourceRefused`).
     """
-    numerics = _resolved(swimmer, numerics or Numerics())
-    _preflight(swimmer, numerics)
+    # the run resolved once (numerics as used, levels, model, preflight) and passed down as data
+    p = make_plan(swimmer, numerics, transient_samples=transient_samples)
+    numerics = p.numerics
     prepare_kernels()  # compiled kernels loaded (or compiled) before the run's clock starts
     t_start = time.perf_counter()
 
@@ -276,7 +262,7 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, theory: bool = Tr
 
     def compute():
         got.append(steady_levels(swimmer, numerics, deadline=t_start + numerics.wall_time_max,
-                                 transient_samples=transient_samples, on_step=on_step))
+                                 transient_samples=transient_samples, on_step=on_step, plan=p))
 
     res = bounded(swimmer, numerics, compute, theory=theory, t_start=t_start)
     if res is not None:  # the steady part's budget ran out: nothing computed
@@ -322,5 +308,9 @@ def result_from_levels(swimmer: Swimmer, numerics: Numerics, levels, rel=None, *
         transient = [(ts * base.dae.scales.time, positions_SI(base.dae, ys)) for ts, ys in rel.samples]
         if transient_samples and ex.status == STEADY:
             transient.append((rel.t * base.dae.scales.time, base.fields["x"]))
+    # the theory for this swimmer, made here and handed to the assembly as data (imported when used, as before)
+    from .theory import recorded
+
+    summary = recorded(swimmer) if theory else None
     return assemble(swimmer, numerics, levels, ex, rel, transient=transient, theory=theory, t_start=t_start,
-                    attractor=attractor)
+                    attractor=attractor, theory_summary=summary)
