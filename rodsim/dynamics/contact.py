@@ -70,43 +70,59 @@ def _segment_distance(P0, u, Q0, v):
     return np.sqrt(np.einsum("ij,ij->i", off, off)), off
 
 
-def _candidate_pairs(X, s_mid, min_ds, reach):
-    """Segment pairs ``(i, j)``, ``i < j``, far apart in arclength whose chunks are within ``reach``."""
-    n = len(X) - 1
-    starts = np.arange(0, n, CHUNK)
-    cen, rad, idx = [], [], []
-    for k in starts:
-        seg = np.arange(k, min(k + CHUNK, n))
-        pts = X[seg[0]: seg[-1] + 2]
-        c = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-        cen.append(c)
-        rad.append(float(np.max(np.linalg.norm(pts - c, axis=1))))
-        idx.append(seg)
-    cen, rad = np.array(cen), np.array(rad)
-    D = np.linalg.norm(cen[:, None, :] - cen[None, :, :], axis=2) - rad[:, None] - rad[None, :]
-    I, J = [], []
-    for a, b in zip(*np.nonzero(np.triu(D <= reach))):
-        ia, ib = idx[a], idx[b]
-        gi, gj = np.meshgrid(ia, ib, indexing="ij")
-        gi, gj = gi.ravel(), gj.ravel()
-        keep = (gj >= gi + 2) & (s_mid[gj] - s_mid[gi] >= min_ds)
-        I.append(gi[keep])
-        J.append(gj[keep])
-    if not I:
-        return np.zeros(0, int), np.zeros(0, int)
-    return np.concatenate(I), np.concatenate(J)
+class _Pairs:
+    """The far-apart segment pairs of a rod and their screening chunks (static: set by the arclengths alone).
 
-
-def gap(X, s_nodes, r, a=0.0, reach=None) -> Gap:
-    """The clearances of the rod with nodes ``X`` (N, 3) at arclengths ``s_nodes``, radius ``r``, head radius ``a``.
-
-    ``reach``: only segment pairs whose screening chunks are within this distance are
-    measured (default ``2 r``): a larger clearance is then reported as ``inf``.
+    Pairs ``(i, j)``, ``i + 2 <= j``, with centres at least ``min_ds`` apart in arclength, sorted by
+    their chunk pair ``(i // CHUNK, j // CHUNK)`` (row-major) and then by ``i``, ``j``; a shape's
+    candidates are then the slices of the chunk pairs within reach (no Python loop per chunk pair:
+    that loop was 60% of an attractor's time at 194-770 nodes, abf at 1.2 P_c, cProfile).
     """
-    X = np.asarray(X, float)
-    s_mid = 0.5 * (s_nodes[:-1] + s_nodes[1:])
-    reach = 2.0 * r if reach is None else float(reach)
-    I, J = _candidate_pairs(X, s_mid, MIN_ARCLENGTH_RADII * r, reach)
+
+    def __init__(self, s_nodes, min_ds):
+        s = np.asarray(s_nodes, float)
+        n = len(s) - 1
+        s_mid = 0.5 * (s[:-1] + s[1:])
+        self.n, self.nc = n, max(1, -(-n // CHUNK))
+        i, j = np.triu_indices(n, k=2)
+        keep = s_mid[j] - s_mid[i] >= min_ds
+        i, j = i[keep].astype(np.int32), j[keep].astype(np.int32)
+        pid = (i // CHUNK).astype(np.int64) * self.nc + j // CHUNK
+        order = np.lexsort((j, i, pid))
+        self.I, self.J = i[order], j[order]
+        self.counts = np.bincount(pid, minlength=self.nc * self.nc)
+        self.offsets = np.concatenate([[0], np.cumsum(self.counts)[:-1]])
+        # the nodes of each chunk: segments k .. k + CHUNK - 1 and their end nodes (clipped: repeats change nothing)
+        self.window = np.minimum(np.arange(0, n, CHUNK)[:, None] + np.arange(CHUNK + 1)[None, :], n)
+
+    def chunk_max(self, v):
+        """The largest of the node values ``v`` (N,) over each chunk's nodes."""
+        return np.max(np.asarray(v, float)[self.window], axis=1)
+
+    def candidates(self, X, reach):
+        """The pairs whose chunks' bounding spheres are within ``reach`` at the shape ``X``: ``(I, J)``.
+
+        ``reach``: a number, or one per chunk (a chunk pair is then within the larger of its two).
+        """
+        pts = X[self.window]
+        c = 0.5 * (pts.min(axis=1) + pts.max(axis=1))
+        rad = np.max(np.linalg.norm(pts - c[:, None, :], axis=2), axis=1)
+        D = np.linalg.norm(c[:, None, :] - c[None, :, :], axis=2) - rad[:, None] - rad[None, :]
+        reach = np.asarray(reach, float)
+        if reach.ndim:
+            reach = np.maximum(reach[:, None], reach[None, :])
+        sel = np.flatnonzero(np.triu(D <= reach).ravel())
+        cnt = self.counts[sel]
+        tot = int(cnt.sum())
+        if tot == 0:
+            return np.zeros(0, int), np.zeros(0, int)
+        rep = np.repeat(self.offsets[sel] - np.cumsum(cnt) + cnt, cnt) + np.arange(tot)
+        return self.I[rep].astype(int), self.J[rep].astype(int)
+
+
+def _gap(X, pairs, s_nodes, r, a, reach):
+    """:func:`gap` with the static pairs given; also returns the candidate pairs ``(I, J)``."""
+    I, J = pairs.candidates(X, reach)
     self_gap, pair = math.inf, None
     if len(I):
         u = X[1:] - X[:-1]
@@ -118,7 +134,19 @@ def gap(X, s_nodes, r, a=0.0, reach=None) -> Gap:
         beyond = s_nodes > MIN_ARCLENGTH_RADII * r
         if np.any(beyond):
             head_gap = float(np.min(np.linalg.norm(X[beyond] - np.array([0.0, 0.0, -a]), axis=1)) - (a + r))
-    return Gap(self_gap, pair, head_gap)
+    return Gap(self_gap, pair, head_gap), (I, J)
+
+
+def gap(X, s_nodes, r, a=0.0, reach=None) -> Gap:
+    """The clearances of the rod with nodes ``X`` (N, 3) at arclengths ``s_nodes``, radius ``r``, head radius ``a``.
+
+    ``reach``: only segment pairs whose screening chunks are within this distance are
+    measured (default ``2 r``): a larger clearance is then reported as ``inf``.
+    """
+    X = np.asarray(X, float)
+    s_nodes = np.asarray(s_nodes, float)
+    reach = 2.0 * r if reach is None else float(reach)
+    return _gap(X, _Pairs(s_nodes, MIN_ARCLENGTH_RADII * r), s_nodes, r, a, reach)[0]
 
 
 class ContactMonitor:
@@ -132,7 +160,7 @@ class ContactMonitor:
         self.r, self.a = float(r), float(a)
         self.prev = None
         self.closest = math.inf  # smallest clearance seen (self or head), over the filament radius
-        self._s_mid = 0.5 * (self.s[:-1] + self.s[1:])
+        self._pairs = _Pairs(self.s, MIN_ARCLENGTH_RADII * self.r)
 
     def reset(self):
         """Forget the previous shape (a restart from a changed state is no motion)."""
@@ -140,21 +168,23 @@ class ContactMonitor:
 
     def check(self, X) -> str | None:
         X = np.asarray(X, float)
-        moved = 0.0 if self.prev is None else float(np.max(np.linalg.norm(X - self.prev, axis=1)))
-        g = gap(X, self.s, self.r, self.a, reach=max(2.0 * self.r, 2.0 * moved + 2.0 * self.r))
+        step = np.zeros(len(X)) if self.prev is None else np.linalg.norm(X - self.prev, axis=1)
+        # one screening for both tests, each chunk pair within twice the larger motion of its two chunks plus 2 r:
+        # every pair the pass-through test can flag (both distances within twice its own nodes' motion plus 2 r)
+        # and every contact (< 2 r) is among them; the closest clearance is measured over these pairs
+        g, (I, J) = _gap(X, self._pairs, self.s, self.r, self.a, 2.0 * self._pairs.chunk_max(step) + 2.0 * self.r)
         self.closest = min(self.closest, g.self_gap / self.r, g.head_gap / self.r)
         if g.self_gap < 0.0:
             return (f"self-contact: segments {g.pair[0]} and {g.pair[1]} are {g.self_gap + 2 * self.r:.3g} apart "
                     f"(< 2 r = {2 * self.r:.3g}, lengths in L)")
         if g.head_gap < 0.0:
             return f"the filament reaches the head: clearance {g.head_gap:.3g} (< 0, lengths in L)"
-        msg = self._pass_through(X, moved) if self.prev is not None else None
+        msg = self._pass_through(X, I, J) if self.prev is not None else None
         self.prev = X.copy()
         return msg
 
-    def _pass_through(self, X, moved):
-        """Two far-apart segments that swapped sides between the previous sample and this one."""
-        I, J = _candidate_pairs(X, self._s_mid, MIN_ARCLENGTH_RADII * self.r, 2.0 * moved + 2.0 * self.r)
+    def _pass_through(self, X, I, J):
+        """Two far-apart segments (of the candidates ``I``, ``J``) that swapped sides since the previous sample."""
         if not len(I):
             return None
         Y = self.prev
