@@ -7,7 +7,9 @@ the attractor followed (rodsim.dynamics.find_attractor). Printed per case and fa
 |Im lambda|, the growth measured from the perturbation, the attractor, its period against
 2 pi/|Im lambda|, the free end's amplitude, U_mean against the steady U, delta U_mean against the first
 order, the cycles and the wall time; with ``--levels`` the refined levels and the tolerance check too
-(error estimates). ``--fit`` adds the bifurcation type: the squared amplitude against P - P_c (a
+(error estimates: the columns ``err(...)``). The held rotating helix (``--case rotation``) adds the
+rotation rate at the preset's stiffness that gives that P (P = mu omega L^4/EI at fixed omega, EI
+scaled), the steady holding force and the attractor's mean holding force. ``--fit`` adds the bifurcation type: the squared amplitude against P - P_c (a
 supercritical Hopf: linear, through P_c).
 
     python scripts/attractor_study.py --case abf --factors 1.05,1.1,1.2 [--levels] [--intervals-per-turn 24]
@@ -33,6 +35,7 @@ from rodsim.params import Numerics  # noqa: E402
 from rodsim.steady import newton_steady  # noqa: E402
 from rodsim.steady import stability as S  # noqa: E402
 from rodsim.steady.drive import from_phys, scaled, to_phys  # noqa: E402
+from rodsim.steady.fields import steady_fields  # noqa: E402
 from rodsim.swimmer import SwimmerDAE  # noqa: E402
 
 CASES = {
@@ -104,10 +107,15 @@ def main():
     nu1 = dataclasses.replace(nu, nodes=nu.nodes_for(sw0), extrapolate=False)
     t0 = time.perf_counter()
     Pc, ph = critical_P(sw0, nu1, *P_RANGE[args.case])
+    held = sw0.mode == "rotation"
+    extra = (f"; critical rotation rate at the preset's stiffness {sw0.rotation_rate * Pc / sw0.P:.5g} rad/s"
+             if held else "")
     print(f"# {args.case}: {sw0.mode}, {sw0.motion}, alpha = {sw0.alpha_deg:g} deg, base {nu1.nodes} nodes; "
-          f"P_c = {Pc:.5g} ({time.perf_counter() - t0:.1f} s)")
+          f"P_c = {Pc:.5g}{extra} ({time.perf_counter() - t0:.1f} s)")
     print("# factor P Re_lambda[1/s] Im_lambda[rad/s] growth_measured attractor period[s] T/T_lin amplitude[m] "
-          "amplitude/L U_mean[m/s] U_steady U_mean/U-1 delta_U_mean delta_U_first_order err(dU_mean) cycles wall[s]")
+          "amplitude/L U_mean[m/s] U_steady U_mean/U-1 delta_U_mean delta_U_first_order err(dU_mean) cycles wall[s] "
+          "err(period) err(amplitude) err(U_mean) tilt_mean[deg] err(tilt) rotation_rate[rad/s] force_steady[N] "
+          "force_mean[N] err(force_mean)")
     rows = []
     for f in [float(x) for x in args.factors.split(",")]:
         P = f * Pc
@@ -123,8 +131,11 @@ def main():
         row = (f, P, m["growth_rate"], m["frequency"], m.get("growth_measured"), a.kind, v.get("period"),
                (v["period"] / T_lin) if v.get("period") and T_lin else None, v.get("amplitude"),
                v["amplitude"] / d.swimmer.L if v.get("amplitude") else None, v.get("U_mean"), U,
-               (v["U_mean"] / U - 1) if v.get("U_mean") else None, v.get("delta_U_mean"),
-               th.get("delta_U_first_order"), e.get("delta_U_mean"), a.cycles, w)
+               (v["U_mean"] / U - 1) if v.get("U_mean") and U else None, v.get("delta_U_mean"),
+               th.get("delta_U_first_order"), e.get("delta_U_mean"), a.cycles, w, e.get("period"),
+               e.get("amplitude"), e.get("U_mean"), v.get("tilt_mean_deg"), e.get("tilt_mean_deg"),
+               sw0.rotation_rate * P / sw0.P if held else None,
+               steady_fields(d, y)["force_applied"] if held else None, v.get("force_mean"), e.get("force_mean"))
         rows.append(row)
         print(" ".join("nan" if x is None else (f"{x:.6g}" if isinstance(x, float) else str(x)) for x in row),
               flush=True)

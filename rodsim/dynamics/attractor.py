@@ -48,6 +48,11 @@ RTOL_REFINE = 10.0
 QUANTITIES = ("period", "U_mean", "omega_mean", "delta_U_mean", "delta_omega_mean", "amplitude", "amplitude_s",
               "tilt_mean_deg", "U_min", "U_max", "lab_rate", "force_mean")
 KINDS = ATTRACTORS
+#: a refined level's start (from the third level on): the coarser level's deviation at the section plus its
+#: change from the level before, divided by ``2^LEVEL_ORDER`` (the next change of a sequence converging at that
+#: order as the spacing halves; measured order 2: docs/attractor.md 3.1); False: the coarser orbit only
+START_PREDICTION = True
+LEVEL_ORDER = 2
 #: frames of the exported period (every other sample)
 EXPORT_STRIDE = 2
 
@@ -287,6 +292,7 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
                          y_steady=base.y_steady, values=prov, complete=False, provisional=bool(prov))
     # the refined levels, each from the coarser orbit
     per_level = [(dae, base, vals0)]
+    stars = [np.asarray(y_star, float)]
     notes = []
     if levels and numerics.extrapolate:
         Ns = numerics.level_nodes(swimmer)
@@ -305,16 +311,24 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
             # the coarser orbit's deviation from its own steady state, on this level's steady state: both steady
             # states are consistent at their resolution, so only the deviation carries interpolation error (the
             # interpolated orbit itself stopped IDA at its first sample, abf 6 per turn, 98 nodes, after the merge
-            # of issue 24)
-            y0 = nr.y + interpolate_state(prev_dae, prev_la.y_cross, d) - interpolate_state(prev_dae, prev_star, d)
+            # of issue 24). Every level crosses the base level's section plane, so with two coarser levels the
+            # deviation at the crossing is extrapolated to this one at the levels' order (LEVEL_ORDER)
+            dev = interpolate_state(prev_dae, prev_la.y_cross, d) - interpolate_state(prev_dae, prev_star, d)
+            if len(per_level) >= 2 and START_PREDICTION:
+                d1, la1, star1 = per_level[-2][0], per_level[-2][1], stars[-2]
+                dev1 = interpolate_state(d1, la1.y_cross, d) - interpolate_state(d1, star1, d)
+                dev = dev + (dev - dev1) / 2.0**LEVEL_ORDER
+            y0 = nr.y + dev
             la = follow(d, numerics, nr.y, y0, sigma=mode.lam.real, period=prev_la.last_cycle.period,
-                        deadline=deadline, rtol=rtol, linear_start=False, keep_last=False, on_cycle=on_cycle)
+                        deadline=deadline, rtol=rtol, linear_start=False, keep_last=False, on_cycle=on_cycle,
+                        plane=base.plane, multiplier_prior=base.multiplier)
             v = _level_values(d, la) if la.kind == PERIODIC else None
             recs.append(_level_record(d, la, v, "level"))
             if la.kind != PERIODIC:
                 notes.append(f"level N = {N}: {la.kind} ({la.message})")
                 break
             per_level.append((d, la, v))
+            stars.append(nr.y)
             prev_dae, prev_la, prev_star = d, la, nr.y
     # the time tolerance: the base orbit again at rtol / RTOL_REFINE
     tight = None
@@ -322,7 +336,7 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
         r_base = base.rtol_used if math.isfinite(base.rtol_used) else rtol
         lt = follow(dae, numerics, y_star, base.y_cross, sigma=mode.lam.real, period=base.last_cycle.period,
                     deadline=deadline, rtol=r_base / RTOL_REFINE, linear_start=False, keep_last=False,
-                    on_cycle=on_cycle)
+                    on_cycle=on_cycle, plane=base.plane, multiplier_prior=base.multiplier)
         vt = _level_values(dae, lt) if lt.kind == PERIODIC else None
         recs.append(_level_record(dae, lt, vt, f"base, rtol / {RTOL_REFINE:g}"))
         if vt is not None:

@@ -184,6 +184,14 @@ class Section:
         self._acc = None
         self.crossings = 0
 
+    def define_plane(self, centre, normal, side, sense: float):
+        """The half-plane through ``centre`` normal to ``normal`` (horizontal unit) on the side ``side``."""
+        self.centre = np.asarray(centre, float).copy()
+        self.normal, self.side = np.asarray(normal, float).copy(), np.asarray(side, float).copy()
+        self.sense = 1.0 if sense >= 0 else -1.0
+        self.prev, self.open_t, self.open_y, self._acc = None, None, None, None
+        self.crossings = 0
+
     def open_cycle(self, obs: Observation, points_star):
         """Open a cycle at ``obs`` (a restart on, or a definition through, the section), closing none."""
         self._points_star = np.asarray(points_star, float)

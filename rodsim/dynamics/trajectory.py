@@ -109,11 +109,18 @@ class LevelAttractor:
     multiplier: float = math.nan  # the ratio of the last successive changes (nan: not decaying geometrically)
     rtol_used: float = math.nan  # IDA's tolerance of the last cycles (tightened near the loss of stability)
     ida_failed: bool = False  # IDA itself stopped (not the budget, not the state)
+    plane: tuple | None = None  # the section's (normal, side, sense): a refined level crosses the same plane
+
+    multiplier_prior: float = math.nan  # the coarser level's multiplier: used until this level measures its own
 
     @property
     def tail_factor(self) -> float:
-        """``mu / (1 - mu)``: a geometric sequence's remaining distance per last change (1 when not geometric)."""
-        mu = self.multiplier
+        """``mu / (1 - mu)``: a geometric sequence's remaining distance per last change (1 when not geometric).
+
+        ``mu`` is the measured multiplier, else the prior (a refined level is accepted after too few cycles
+        to measure it: measured at abf 1.2 P_c, a refined level's orbit started from two different states
+        moved U_mean by 1e-4 while its last cycle-to-cycle change was 3.5e-6; the base multiplier 0.984)."""
+        mu = self.multiplier if math.isfinite(self.multiplier) else self.multiplier_prior
         return mu / (1.0 - mu) if math.isfinite(mu) and 0.0 < mu < 1.0 else 1.0
 
 
@@ -123,7 +130,7 @@ def _shape(dae, y):
 
 def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadline: float, rtol: float,
            linear_start: bool = True, max_cycles: int = MAX_CYCLES, keep_last: bool = True,
-           policy: str = "auto", on_cycle=None) -> LevelAttractor:
+           policy: str = "auto", on_cycle=None, plane=None, multiplier_prior: float = math.nan) -> LevelAttractor:
     """:func:`_follow`, once more with the stored-Jacobian Newton when IDA stops before the first cycle.
 
     Measured (abf, 6 intervals per turn, 1.2 P_c, a 50-node orbit of 0.3 L interpolated to 98 nodes):
@@ -132,11 +139,11 @@ def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadl
     """
     out = _follow(dae, numerics, y_star, y_start, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
                   linear_start=linear_start, max_cycles=max_cycles, keep_last=keep_last, policy=policy,
-                  on_cycle=on_cycle)
+                  on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior)
     if out.ida_failed and not out.cycles and policy != "stored" and time.perf_counter() < deadline:
         again = _follow(dae, numerics, y_star, y_start, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
                         linear_start=linear_start, max_cycles=max_cycles, keep_last=keep_last, policy="stored",
-                        on_cycle=on_cycle)
+                        on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior)
         again.message += f" (retried with the stored Jacobian: {out.message})"
         return again
     return out
@@ -144,7 +151,7 @@ def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadl
 
 def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadline: float, rtol: float,
             linear_start: bool = True, max_cycles: int = MAX_CYCLES, keep_last: bool = True,
-            policy: str = "auto", on_cycle=None) -> LevelAttractor:
+            policy: str = "auto", on_cycle=None, plane=None, multiplier_prior: float = math.nan) -> LevelAttractor:
     """The attractor reached from ``y_start`` on ``dae`` (see the module docstring).
 
     Parameters
@@ -158,9 +165,15 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
         ``False`` for a start near the attractor (a coarser level's, a neighbouring drive's).
     rtol : IDA's relative tolerance; the absolute one is ``rtol`` times the deviation's size.
     on_cycle : optional ``on_cycle(cycle, growth_rate, record)`` after every cycle (progress).
+    plane : optional ``(normal, side, sense)`` of a section already defined (a coarser level's
+        :attr:`LevelAttractor.plane`, the start being its crossing state): the section is that
+        half-plane through this level's steady free end from the start on, so every level crosses
+        the same plane (their crossing states are comparable, and the first cycle is a whole one).
+    multiplier_prior : the slowest multiplier of the return map as a coarser level measured it: the
+        acceptance test and the cycle-to-cycle error use it until this level measures its own.
     """
     t_wall = time.perf_counter()
-    out = LevelAttractor(UNSETTLED, "", dae, np.array(y_star, float))
+    out = LevelAttractor(UNSETTLED, "", dae, np.array(y_star, float), multiplier_prior=float(multiplier_prior))
     dt = period / SAMPLES_PER_PERIOD
     observer = Observer(dae, y_star)
     sw = dae.swimmer
@@ -198,6 +211,13 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
         out.message = f"IDA could not start: {e}"
         out.wall_time_s = time.perf_counter() - t_wall
         return out
+    if plane is not None:
+        normal, side, sense = plane
+        section.define_plane(observer.end_star, normal, side, sense)
+        state["sense"] = section.sense
+        section.open_cycle(obs, observer.points_star)
+        state["seq"] = [np.array(obs.y)]
+        state["last_r"] = float(section.side @ (obs.end - section.centre))
     first = obs
     still_since = 0.0
     n_samples = 0
@@ -285,6 +305,8 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
     out.newton_policy = state["policy"]
     out.rtol_used = state["rtol"]
     out.sense = state["sense"] or 0.0
+    if section.normal is not None:
+        out.plane = (section.normal.copy(), section.side.copy(), section.sense)
     out.wall_time_s = time.perf_counter() - t_wall
     return out
 
