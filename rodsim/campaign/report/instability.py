@@ -60,7 +60,10 @@ def instability_rows(campaign, records: dict) -> list[dict]:
                 alpha_deg=_f(sw.get("alpha_deg")), role=c.get("role"), P=P, P_c=Pc,
                 P_over_Pc=P / Pc if Pc == Pc and Pc else math.nan, status=rec.get("status"),
                 attractor=res.get("attractor"), U=_f(res.get("U")), U0=_f(res.get("U0")),
-                U_mean=_f(res.get("U_mean")), U_mean_err=_f((res.get("error_estimate") or {}).get("U_mean")),
+                # unsettled: the result keeps the steady U_mean; the attractor's last cycle is the provisional one
+                U_mean=_f(det.get("U_mean") if res.get("attractor") == "unsettled" and det.get("provisional")
+                          else res.get("U_mean")),
+                U_mean_err=_f((res.get("error_estimate") or {}).get("U_mean")),
                 delta_U_mean=_f(res.get("delta_U_mean")), delta_U_first_order=_f(th.get("delta_U_first_order")),
                 period=_f(res.get("period")), period_linear=_f((det.get("mode") or {}).get("period_linear")),
                 amplitude=_f(res.get("amplitude")), L=_f(sw.get("wavelength")) * _f(sw.get("turns")),

@@ -402,7 +402,8 @@ def regime_contours(tab, thresholds, attractors=()):
 
 def instability_speed(rows, group):
     """Past the loss of stability, one group: U_mean / U0 and the amplitude / L against P / P_c per helix angle
-    (steady cases: U / U0 and amplitude 0; the unstable steady states' U / U0 dashed)."""
+    (steady cases: U / U0 and amplitude 0; the unstable steady states' U / U0 dashed; open markers: unsettled,
+    the last cycle's provisional values)."""
     plt = _plt()
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
     for alpha in sorted({r["alpha_deg"] for r in rows}):
@@ -410,19 +411,27 @@ def instability_speed(rows, group):
                     key=lambda r: r["P"])
         if not rs:
             continue
-        x = [r["P_over_Pc"] for r in rs]
-        line, = ax[0].plot(x, [(r["U_mean"] if r["attractor"] == "periodic" else r["U"]) / r["U0"] for r in rs],
+        # the line joins the steady and periodic cases; an unsettled one (its last cycle, provisional) is an open
+        # marker off the line
+        ok = [r for r in rs if r["attractor"] != "unsettled"]
+        x = [r["P_over_Pc"] for r in ok]
+        line, = ax[0].plot(x, [(r["U_mean"] if r["attractor"] == "periodic" else r["U"]) / r["U0"] for r in ok],
                            "o-", ms=4, label=f"{alpha:g} deg")
-        ax[0].plot(x, [r["U"] / r["U0"] for r in rs], "--", color=line.get_color(), lw=0.8)
-        ax[1].plot(x, [(r["amplitude"] / r["L"]) if r["attractor"] == "periodic" else 0.0 for r in rs], "o-", ms=4,
+        ax[0].plot([r["P_over_Pc"] for r in rs], [r["U"] / r["U0"] for r in rs], "--", color=line.get_color(), lw=0.8)
+        ax[1].plot(x, [(r["amplitude"] / r["L"]) if r["attractor"] == "periodic" else 0.0 for r in ok], "o-", ms=4,
                    color=line.get_color(), label=f"{alpha:g} deg")
+        un = [r for r in rs if r["attractor"] == "unsettled" and r["amplitude"] == r["amplitude"]]
+        if un:
+            xu = [r["P_over_Pc"] for r in un]
+            ax[0].plot(xu, [r["U_mean"] / r["U0"] for r in un], "o", mfc="none", color=line.get_color(), ms=6)
+            ax[1].plot(xu, [r["amplitude"] / r["L"] for r in un], "o", mfc="none", color=line.get_color(), ms=6)
     for a in ax:
         a.axvline(1.0, color="darkorange", ls=":", lw=1.0)
         a.set_xscale("log")
         a.set_xlabel("P / P_c")
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7)
-    ax[0].set_ylabel("U_mean / U0 (dashed: the unstable steady U / U0)")
+    ax[0].set_ylabel("U_mean / U0 (dashed: the steady U / U0; open: unsettled)")
     ax[1].set_ylabel("amplitude of the free end / L")
     fig.suptitle(f"{group}: what replaces the steady state past the loss of stability (P_c, dotted)")
     return fig
