@@ -400,6 +400,11 @@ def regime_contours(tab, thresholds, attractors=()):
     return fig
 
 
+def _over_U0(u, r):
+    """``u / U0`` of a row; NaN for a held swimmer (``U0 = 0``: no speed to compare)."""
+    return u / r["U0"] if r["U0"] else math.nan
+
+
 def instability_speed(rows, group):
     """Past the loss of stability, one group: U_mean / U0 and the amplitude / L against P / P_c per helix angle
     (steady cases: U / U0 and amplitude 0; the unstable steady states' U / U0 dashed; open markers: unsettled,
@@ -415,15 +420,15 @@ def instability_speed(rows, group):
         # marker off the line
         ok = [r for r in rs if r["attractor"] != "unsettled"]
         x = [r["P_over_Pc"] for r in ok]
-        line, = ax[0].plot(x, [(r["U_mean"] if r["attractor"] == "periodic" else r["U"]) / r["U0"] for r in ok],
+        line, = ax[0].plot(x, [_over_U0(r["U_mean"] if r["attractor"] == "periodic" else r["U"], r) for r in ok],
                            "o-", ms=4, label=f"{alpha:g} deg")
-        ax[0].plot([r["P_over_Pc"] for r in rs], [r["U"] / r["U0"] for r in rs], "--", color=line.get_color(), lw=0.8)
+        ax[0].plot([r["P_over_Pc"] for r in rs], [_over_U0(r["U"], r) for r in rs], "--", color=line.get_color(), lw=0.8)
         ax[1].plot(x, [(r["amplitude"] / r["L"]) if r["attractor"] == "periodic" else 0.0 for r in ok], "o-", ms=4,
                    color=line.get_color(), label=f"{alpha:g} deg")
         un = [r for r in rs if r["attractor"] == "unsettled" and r["amplitude"] == r["amplitude"]]
         if un:
             xu = [r["P_over_Pc"] for r in un]
-            ax[0].plot(xu, [r["U_mean"] / r["U0"] for r in un], "o", mfc="none", color=line.get_color(), ms=6)
+            ax[0].plot(xu, [_over_U0(r["U_mean"], r) for r in un], "o", mfc="none", color=line.get_color(), ms=6)
             ax[1].plot(xu, [r["amplitude"] / r["L"] for r in un], "o", mfc="none", color=line.get_color(), ms=6)
     for a in ax:
         a.axvline(1.0, color="darkorange", ls=":", lw=1.0)
