@@ -201,6 +201,39 @@ def test_a_pass_through_between_samples_is_caught_and_a_near_miss_is_not():
     assert m2.check(X1) is None  # after a reset (a restart) the previous shape is forgotten
 
 
+def test_the_tail_uses_the_measured_multiplier_else_the_prior():
+    from rodsim.dynamics.trajectory import LevelAttractor
+
+    la = LevelAttractor("unsettled", "", None, np.zeros(1))
+    assert la.tail_factor == 1.0  # neither: no geometric tail claimed
+    la.multiplier_prior = 0.98
+    assert la.tail_factor == pytest.approx(0.98 / 0.02, rel=1e-12)
+    la.multiplier = 0.5
+    assert la.tail_factor == pytest.approx(1.0, rel=1e-12)  # its own, once measured
+
+
+def test_a_monitor_with_local_reach_flags_what_the_global_reach_flags():
+    # a helix whose free half swings through its fixed half: the per-chunk reach (twice the larger motion of the
+    # two chunks plus 2 r) must keep every pair the pass-through test can flag (checked against gap's global reach)
+    n = 160
+    t = np.linspace(0.0, 1.0, n)
+    s = t.copy()
+    r = 0.002
+
+    def shape(z):
+        X = np.column_stack([0.05 * np.cos(8 * np.pi * t), 0.05 * np.sin(8 * np.pi * t), 0.8 * t])
+        X[n // 2:, 2] = 0.8 * t[n // 2:] - 0.8 * (t[n // 2:] - 0.5) * 2 * z  # the far half folds back
+        return X
+
+    m = C.ContactMonitor(s, r)
+    msgs = [m.check(shape(z)) for z in np.linspace(0.0, 1.0, 41)]
+    hit = [k for k, x in enumerate(msgs) if x is not None]
+    assert hit, "the folding rod should touch or pass through itself"
+    # the same shapes one by one: the static gap (global reach 2 r) sees a contact no later than the monitor
+    first = next(k for k, z in enumerate(np.linspace(0.0, 1.0, 41)) if C.gap(shape(z), s, r).contact or k == 40)
+    assert hit[0] <= first
+
+
 # --- configuration --------------------------------------------------------------------------------------------------
 def test_numerics_attractor_values():
     assert Numerics().attractor == "on"
