@@ -95,3 +95,36 @@ def test_on_a_terminal_the_line_is_a_tqdm_bar_and_elsewhere_one_line_per_update(
     pr.update(sim=True)
     pr.update(sim=True)
     assert len(f.getvalue().splitlines()) == 2 and "\r" not in f.getvalue()
+
+
+def test_a_record_file_is_checked_on_its_bytes_and_edits_are_caught(tmp_path, monkeypatch):
+    # issue 23: a record's file is its canonical JSON with the checksum last, so a load checks the bytes
+    # and does not serialise the parsed record again (4 ms of a 66 kB main-job record)
+    import json
+
+    import rodsim.campaign.store as S
+
+    out = tmp_path / "c"
+    rodsim.run_campaign(_campaign(), out, workers=0, report=False)
+    st = S.Store(out)
+    files = sorted((out / "cases").glob("*.json"))
+    recs = {p.stem: st.load(p.stem) for p in files}
+    assert all(why is None for _, why in recs.values())
+    # the new layout is checked without record_checksum
+    calls = []
+    real = S.record_checksum
+    monkeypatch.setattr(S, "record_checksum", lambda r: (calls.append(1), real(r))[1])
+    assert st.load(files[0].stem)[1] is None and not calls
+    # an edit that keeps the layout (one value changed in the text): caught on the bytes, then on the record
+    text = files[0].read_text()
+    rec = json.loads(text)
+    assert rec["theory"], "a theory-only record carries numbers to edit"
+    edited = text.replace('"status":"theory"', '"status":"error"', 1)
+    assert edited != text
+    files[0].write_text(edited)
+    assert "checksum" in st.load(files[0].stem)[1]
+    # a store written before (indented, spaced, checksum in sorted position) still loads, by the record
+    old = json.loads(files[1].read_text())
+    files[1].write_text(json.dumps(old, sort_keys=True, indent=2))
+    calls.clear()
+    assert st.load(files[1].stem) == (old, None) and calls

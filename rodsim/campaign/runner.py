@@ -309,14 +309,13 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
 
     def write(rec, kind="case"):
         # an OutputError (disk full, read-only) propagates: the loop below stops the run on it
+        # the stored record (JSON-safe, with the checksum its file has)
         try:
-            store.write(rec, kind, durable=False)
-            return rec
+            return store.put(rec, kind, durable=False)[0]
         except (TypeError, ValueError) as e:  # not strict JSON: keep the case, as an error
             keep = {k: rec.get(k) for k in ("schema", "key", "inputs", "code", "theory")}
             keep.update(status=ERROR, message=f"record not storable: {type(e).__name__}: {e}"[:500], result=None)
-            store.write(keep, kind, durable=False)
-            return keep
+            return store.put(keep, kind, durable=False)[0]
 
     def progress_cases(u: _Unit, recs: dict, shared: bool = False):
         for c in {c.key: c for c in u.cases}.values():
@@ -346,7 +345,6 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
         prog.update(failed_delta=int(bad), sim=not u.theory_only)
 
     def accept_branch(u: _Unit, res: dict):
-        from .store import record_checksum
         from .worker import _error_cases
 
         brec, cases = res.get("branch") or {}, list(res.get("cases") or [])
@@ -365,7 +363,7 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
         listing = (brec.get("result") or {}).get("cases") or []
         for ent in listing:
             if ent.get("key") in stored:
-                ent["checksum"] = record_checksum(stored[ent["key"]])
+                ent["checksum"] = stored[ent["key"]]["checksum"]
         brec = write(brec, BRANCH)  # last: the branch is complete once its record is there
         claims.release(u.key)
         summ.records.update(stored)

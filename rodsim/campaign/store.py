@@ -118,9 +118,39 @@ def inputs_key(inputs: dict) -> str:
 
 def record_checksum(record: dict) -> str:
     """sha256 of a (JSON-safe) record's canonical JSON without its ``checksum`` field."""
+    return _checksummed(record)[0]
+
+
+def _checksummed(record: dict) -> tuple[str, str]:
+    """``(checksum, text)``: :func:`record_checksum` and the record's file text, from one serialisation.
+
+    The text is the canonical JSON of the body (sorted keys, no spaces) with the checksum appended as
+    its last member, so that a reader can check the file's bytes against the checksum without
+    serialising the parsed record again (:func:`_text_checksum_ok`). Measured on a main-job record
+    (66 kB, 2573 values): one ``json.dumps`` 4.2 ms, ``clean`` 1.1 ms, ``json.loads`` 2.1 ms; a write
+    cost three serialisations and a load one, now one and none.
+    """
     body = {k: v for k, v in record.items() if k != "checksum"}
     blob = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(blob.encode()).hexdigest()
+    cs = hashlib.sha256(blob.encode()).hexdigest()
+    return cs, blob[:-1] + ("," if body else "") + f'"checksum":"{cs}"}}'
+
+
+#: the tail ``,"checksum":"<64 hex>"}`` of a record file written by :meth:`Store.write`
+_TAIL = len(',"checksum":"') + 64 + len('"}')
+
+
+def _text_checksum_ok(text: str, checksum) -> bool:
+    """Whether ``text`` is a record file in :func:`_checksummed`'s layout whose body hashes to ``checksum``.
+
+    sha256 of the bytes before the tail equals the checksum of the canonical body only when they are
+    that canonical body (collision resistance), so the parsed record is the one that was checksummed.
+    ``False`` for any other layout (an older store's indented files): the caller then checks the
+    parsed record (:func:`record_checksum`).
+    """
+    if not isinstance(checksum, str) or len(text) <= _TAIL or text[-_TAIL:] != f',"checksum":"{checksum}"}}':
+        return False
+    return hashlib.sha256((text[:-_TAIL] + "}").encode()).hexdigest() == checksum
 
 
 class FolderInUse(Exception):
@@ -156,13 +186,19 @@ class Store:
         machine. Until then such a crash may leave it missing or empty: a later run finds it missing
         or failing its checksum and computes the case again.
         """
+        return self.put(record, kind, durable)[1]
+
+    def put(self, record: dict, kind: str = "case", durable: bool = True) -> tuple[dict, Path]:
+        """:meth:`write`, returning ``(the stored record with its checksum, its path)``."""
         rec = clean(record)
-        rec["checksum"] = record_checksum(rec)
+        rec.pop("checksum", None)
+        cs, text = _checksummed(rec)
+        rec["checksum"] = cs
         p = self.path(rec["key"], kind)
-        atomic_write_text(p, json.dumps(rec, sort_keys=True, allow_nan=False), durable)
+        atomic_write_text(p, text, durable)
         if not durable:
             self._unsynced.append(p)
-        return p
+        return rec, p
 
     def sync(self) -> int:
         """fsync the records written with ``durable=False`` since the last call, and their folders, at once;
@@ -195,8 +231,9 @@ class Store:
             cases[ent["key"]] = crec
         return rec, cases, None
 
-    def check(self, key: str, record: Any) -> str | None:
-        """Why ``record`` is not a valid record for ``key`` (None when it is)."""
+    def check(self, key: str, record: Any, text: str | None = None) -> str | None:
+        """Why ``record`` is not a valid record for ``key`` (None when it is); ``text``: the file it was parsed
+        from (its checksum is then checked on the bytes when it has :meth:`write`'s layout)."""
         if not isinstance(record, dict):
             return "not a JSON object"
         missing = [k for k in REQUIRED_KEYS if k not in record]
@@ -205,7 +242,8 @@ class Store:
         if record["schema"] != SCHEMA:
             return f"schema {record['schema']!r} != {SCHEMA}"
         try:
-            ok = record_checksum(record) == record["checksum"]
+            ok = ((text is not None and _text_checksum_ok(text, record["checksum"]))
+                  or record_checksum(record) == record["checksum"])
         except (TypeError, ValueError):
             ok = False
         if not ok:
@@ -233,7 +271,7 @@ class Store:
             rec = json.loads(text)
         except json.JSONDecodeError as e:
             return None, f"bad JSON ({e.msg} at char {e.pos})"
-        why = self.check(key, rec)
+        why = self.check(key, rec, text)
         return (None, why) if why else (rec, None)
 
     def scan(self, kind: str = "case") -> dict:
