@@ -58,6 +58,9 @@ FAILED = (NOT_STEADY, DIVERGED, SOLVER_FAILED, ERROR)  # statuses that are not a
 #: seconds between the store's group fsyncs (two fsyncs per record cost 12 ms each case here)
 SYNC_S = 1.0
 MAX_TRIES = 2  # a case whose worker died under it is tried once more, then left to the next run
+#: theory-only cases are sent to a pool or cluster in batches of up to this many, one task each
+#: (:func:`.worker.compute_batch`): a case takes ~10 ms, a task's round trip through Dask ~90 ms
+BATCH_MAX = 32
 
 
 @dataclass
@@ -411,7 +414,8 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
     ex = None
     bound = False
     old_term = _on_sigterm_interrupt()
-    inflight: dict = {}
+    inflight: dict = {}  # future -> the units it computes (several: a batch, batched)
+    batched: set = set()
     try:
         ex = make_executor(workers, scheduler)  # before creating anything: a bad scheduler leaves no folder
         summ.executor = ex.kind
@@ -426,6 +430,7 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
         store.clean_temp()
         bound = True
         pending = deque(todo)
+        n_cheap = sum(1 for u in todo if u.theory_only)  # how many units batches may take (BATCH_MAX)
         tries: dict = {}
         waiting: list[_Unit] = []
         last_beat = last_look = last_sync = time.monotonic()
@@ -443,20 +448,47 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
             err = e if isinstance(e, OutputError) else OutputError(e.filename or out, e)
             summ.write_error = str(err)
             summ.aborted = f"a file could not be written ({err})"
-            for u in inflight.values():
-                lose(u, f"not stored: the run stopped ({err})")
+            for us in inflight.values():
+                for u in us:
+                    lose(u, f"not stored: the run stopped ({err})")
             inflight.clear()
 
         while (pending or inflight or waiting) and not summ.write_error:
             why = ex.health()
             if why:
                 summ.aborted = why
-                for u in inflight.values():  # close() below stops them
-                    lose(u, why)
+                for us in inflight.values():  # close() below stops them
+                    for u in us:
+                        lose(u, why)
                 inflight.clear()
                 break
             # a window of claimed units, so that a concurrent run can claim the others
             window = 1 if ex.kind == "inline" else 2 * max(1, int(ex.n_slots))
+            # theory-only cases in batches: enough batches for each unit of the window to get a few
+            batch_max = 1 if ex.kind == "inline" else max(1, min(BATCH_MAX, n_cheap // (4 * window)))
+            batch: list = []
+
+            def send(us):
+                for u in us:
+                    tries[u.key] = tries.get(u.key, 0) + 1
+                try:
+                    if len(us) == 1:
+                        f = ex.submit(*us[0].task(code))
+                    else:
+                        from .worker import compute_batch
+
+                        f = ex.submit(compute_batch, [u.task(code) for u in us])
+                        batched.add(f)
+                    inflight[f] = us
+                except KeyboardInterrupt:
+                    for u in us:
+                        claims.release(u.key)
+                    raise
+                except Exception as e:  # noqa: BLE001 - the executor refused the case
+                    why = ex.explain(e)
+                    for u in us:
+                        lose(u, why)
+
             while pending and len(inflight) < window:
                 u = pending.popleft()
                 try:
@@ -468,14 +500,20 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
                 if st == "busy":
                     waiting.append(u)
                 elif st == "claimed":
-                    tries[u.key] = tries.get(u.key, 0) + 1
-                    try:
-                        inflight[ex.submit(*u.task(code))] = u
-                    except KeyboardInterrupt:
-                        claims.release(u.key)
-                        raise
-                    except Exception as e:  # noqa: BLE001 - the executor refused the case
-                        lose(u, ex.explain(e))
+                    if batch_max > 1 and u.theory_only:
+                        batch.append(u)
+                        if len(batch) < batch_max and pending:
+                            continue
+                        send(batch)
+                        batch = []
+                    else:
+                        send([u])
+            if batch:
+                if summ.write_error:  # claimed, not sent: the run stops
+                    for u in batch:
+                        lose(u, f"not stored: the run stopped ({summ.write_error})")
+                else:
+                    send(batch)
             now = time.monotonic()
             if waiting and (not pending or now - last_look > 5.0) and (not inflight or now - last_look > 2.0):
                 last_look = now
@@ -507,9 +545,9 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
                 continue
             done, _ = cf.wait(list(inflight), timeout=1.0, return_when=cf.FIRST_COMPLETED)
             for f in done:
-                u = inflight.pop(f)
+                us = inflight.pop(f)
                 try:
-                    rec = f.result()
+                    got = f.result() if f in batched else [(f.result(), None)]
                 except (KeyboardInterrupt, SystemExit):
                     raise
                 except BaseException as e:  # noqa: BLE001 - Dask's CancelledError is a BaseException
@@ -517,18 +555,29 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
                     # One more try when its worker died under it (all cases in flight go down with a
                     # broken pool, not only the culprit); else the next run computes it again
                     why = ex.explain(e)
-                    if ex.retryable(e) and tries.get(u.key, 0) < MAX_TRIES:
-                        summ.retried[u.key] = why[:300]
-                        pending.appendleft(u)
-                        continue
-                    lose(u, why)
+                    for u in us:
+                        if ex.retryable(e) and tries.get(u.key, 0) < MAX_TRIES:
+                            summ.retried[u.key] = why[:300]
+                            pending.appendleft(u)
+                        else:
+                            lose(u, why)
                     continue
-                try:
-                    accept(u, rec)
-                except OSError as e:  # the record could not be written: nothing half-written is kept
-                    claims.release(u.key)
-                    lose(u, f"not stored: {e}")
-                    stop_writing(e)
+                finally:
+                    batched.discard(f)
+                for i, (u, (rec, err)) in enumerate(zip(us, got)):
+                    if err is not None:  # a unit of a batch whose function raised: lost, as its own task would be
+                        lose(u, err + (" (on the Dask cluster)" if ex.kind == "dask" else ""))
+                        continue
+                    try:
+                        accept(u, rec)
+                    except OSError as e:  # the record could not be written: nothing half-written is kept
+                        claims.release(u.key)
+                        lose(u, f"not stored: {e}")
+                        for v in us[i + 1:]:  # the rest of its batch: not stored either
+                            lose(v, f"not stored: the run stopped ({e})")
+                        stop_writing(e)
+                        break
+                if summ.write_error:
                     break
         if summ.lost and not summ.aborted:
             # every case was lost and nothing is left to run: say why, when the executor knows (a pool whose

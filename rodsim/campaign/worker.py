@@ -331,3 +331,19 @@ def _error_cases(inputs: dict, bid: str, key: str, code: dict, message: str) -> 
         rec["checksum"] = record_checksum(rec)
         out.append(rec)
     return out
+
+
+def compute_batch(tasks: list) -> list:
+    """Run several small units in one task (:data:`rodsim.campaign.runner.BATCH_MAX`): ``[(fn, *args), ...]``.
+
+    One round trip to the executor for many cheap cases (theory-only: ~10 ms each, against ~90 ms of
+    Dask's scheduling per task). Returns, in order, ``(record, None)`` for each unit, or ``(None, why)``
+    when its function raised (the unit is then lost, as a task that raised would be).
+    """
+    out = []
+    for fn, *args in tasks:
+        try:
+            out.append((fn(*args), None))
+        except Exception as e:  # noqa: BLE001 - the caller loses this unit, not the batch
+            out.append((None, f"{type(e).__name__}: {e}".replace("\n", " ")[:300]))
+    return out

@@ -139,18 +139,18 @@ def _store_size(out: Path):
 class _DaskProcesses:
     """``dask scheduler`` and ``dask worker`` as processes on loopback."""
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, root=ROOT):
         port = _free_port()
         self.address = f"tcp://127.0.0.1:{port}"
         dask_cli = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
-        env = _env()
+        env = _env(root)  # the workers import the tree under test (else: another code version, error records)
         self.sched = subprocess.Popen(dask_cli + ["--host", "127.0.0.1", "--port", str(port), "--dashboard-address",
                                                   ":0", "--no-show"], env=env, stdout=subprocess.DEVNULL,
                                       stderr=subprocess.DEVNULL)
         time.sleep(2.0)
         self.work = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", self.address,
                                       "--nworkers", str(workers), "--nthreads", "1", "--no-dashboard"],
-                                     env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=str(ROOT))
+                                     env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=str(root))
 
     def close(self):
         for p in (self.work, self.sched):
@@ -174,7 +174,7 @@ def scale_mode(a):
         toml.write_text(campaign_toml(n_req))
         for mode, (tree, root) in modes:
             out = Path(tmp) / f"out-{mode}-{tree}"
-            cluster = _DaskProcesses(a.scale_workers) if mode == "dask" else None
+            cluster = _DaskProcesses(a.scale_workers, root) if mode == "dask" else None
             try:
                 addr = cluster.address if cluster else ""
                 first = _drive(toml, out, mode, a.scale_workers, addr, root=root)
