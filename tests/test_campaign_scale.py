@@ -128,3 +128,43 @@ def test_a_record_file_is_checked_on_its_bytes_and_edits_are_caught(tmp_path, mo
     files[1].write_text(json.dumps(old, sort_keys=True, indent=2))
     calls.clear()
     assert st.load(files[1].stem) == (old, None) and calls
+
+
+def test_theory_only_cases_go_in_batches_and_a_failing_one_is_lost_alone(tmp_path, monkeypatch):
+    # issue 23: one task per theory-only case cost ~90 ms of Dask's round trip against the case's ~10 ms;
+    # they now travel in batches (worker.compute_batch); a case whose function raises is lost, not its batch
+    import rodsim.campaign.runner as R
+    from rodsim.campaign.executor import Executor
+
+    submitted = []
+
+    class Counting(Executor):  # runs in this process, but is not "inline": batching applies
+        kind = "pool"
+        n_slots = 1
+
+        def submit(self, fn, *args):
+            submitted.append(fn.__name__)
+            return super().submit(fn, *args)
+
+    monkeypatch.setattr(R, "make_executor", lambda workers=None, scheduler=None: Counting())
+    toml = TOML.replace("alpha_deg = [20, 40, 60]", "alpha_deg = [10, 20, 30, 40, 50, 60, 70, 80]").replace(
+        "P = [1e-4, 1e-2]", "P = [1e-4, 1e-3, 1e-2]")
+    camp = parse_campaign(tomllib.loads(toml))
+    victim = camp.cases[5]
+    real = R.compute_case
+
+    def flaky(inputs, key, code):
+        if inputs == victim.inputs:
+            raise MemoryError("injected")
+        return real(inputs, key, code)
+
+    monkeypatch.setattr(R, "compute_case", flaky)
+    summ = rodsim.run_campaign(camp, tmp_path / "c", report=False, progress=False)
+    # 24 cases, window 2: batches of 24 // 8 = 3
+    assert len(camp.cases) == 24 and submitted == ["compute_batch"] * 8
+    assert summ.computed == 23 and set(summ.lost) == {victim.key} and "MemoryError: injected" in summ.lost[victim.key]
+    # the next run computes the lost one
+    monkeypatch.setattr(R, "compute_case", real)
+    submitted.clear()
+    summ = rodsim.run_campaign(camp, tmp_path / "c", report=False, progress=False)
+    assert summ.stored == 23 and summ.computed == 1 and submitted == ["compute_case"]
