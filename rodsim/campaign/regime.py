@@ -88,9 +88,7 @@ def errors(res, fo_shape=None) -> dict:
     else:
         out["end_transverse"] = nan
     if fo_shape is None:
-        from rodsim.theory import first_order_shape
-
-        fo_shape = first_order_shape(res.swimmer, res.s)
+        fo_shape = first_order_shape_at(res.swimmer, res.s)
     fo_shape = np.asarray(fo_shape, float)
     den = float(np.linalg.norm(fo_shape, axis=1).max())
     if den > 0:
@@ -101,6 +99,30 @@ def errors(res, fo_shape=None) -> dict:
     else:
         out["shape"] = nan
     return out
+
+
+#: first-order shapes by (swimmer, s) (:func:`first_order_shape_at`)
+_FO_SHAPES: dict = {}
+
+
+def first_order_shape_at(swimmer, s) -> np.ndarray:
+    """:func:`rodsim.theory.first_order_shape` of ``swimmer`` at ``s``, computed once per process for the pair.
+
+    A branch's case needs it twice (its record's shape block, :func:`errors` for the limits); each costs a
+    first-order solve (~10 ms, 6% of a continuation case). Read-only: the same array is handed out again.
+    """
+    from rodsim.theory import first_order_shape
+
+    s = np.ascontiguousarray(s, dtype=float)
+    key = (swimmer, s.shape, s.tobytes())
+    got = _FO_SHAPES.get(key)
+    if got is None:
+        if len(_FO_SHAPES) >= 64:
+            _FO_SHAPES.clear()
+        got = np.asarray(first_order_shape(swimmer, s), float)
+        got.flags.writeable = False
+        _FO_SHAPES[key] = got
+    return got
 
 
 class Pool:

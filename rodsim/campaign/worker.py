@@ -97,7 +97,9 @@ def _shape_block(res, sw, theory_mod):
         return None, {}
     s = np.asarray(res.s, float)
     dr = np.asarray(res.delta_r, float)  # extrapolated when the run was
-    fo = np.asarray(theory_mod.first_order_shape(sw, s), float)
+    from .regime import first_order_shape_at
+
+    fo = first_order_shape_at(sw, s)
     diff = np.linalg.norm(dr - fo, axis=1)
     fo_norm = np.linalg.norm(fo, axis=1)
     metrics = {
