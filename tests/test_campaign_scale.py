@@ -168,3 +168,34 @@ def test_theory_only_cases_go_in_batches_and_a_failing_one_is_lost_alone(tmp_pat
     submitted.clear()
     summ = rodsim.run_campaign(camp, tmp_path / "c", report=False, progress=False)
     assert summ.stored == 23 and summ.computed == 1 and submitted == ["compute_case"]
+
+
+def test_the_time_left_weighs_a_unit_by_the_cost_model():
+    # issue 23: counted in nodes, the main job's first estimate read 68 s left of a 243 s run: its SBT cases
+    # (dense mobility, ~N^3) weighed like RFT cases of as many nodes. The work is now preflight.estimate's time
+    from rodsim import preflight
+    from rodsim.campaign.runner import _Unit, _unit_work
+    from rodsim.params import Numerics
+
+    toml = TOML.replace("theory_only = true", "theory_only = false") + """
+[[group]]
+name = "abf_sbt"
+preset = "abf"
+[group.swimmer]
+hydrodynamics = "sbt"
+[group.sweep]
+alpha_deg = [40]
+P = [1e-2]
+"""
+    camp = parse_campaign(tomllib.loads(toml))
+    rft = next(c for c in camp.cases if c.inputs["swimmer"]["hydrodynamics"] == "rft")
+    sbt = next(c for c in camp.cases if c.inputs["swimmer"]["hydrodynamics"] == "sbt")
+    w = {k: _unit_work(_Unit("case", "k", c, [c])) for k, c in (("rft", rft), ("sbt", sbt))}
+    for k, c in (("rft", rft), ("sbt", sbt)):
+        sw, nu = rodsim.Swimmer(**c.inputs["swimmer"]), Numerics(**c.inputs["numerics"])
+        assert w[k] == preflight.estimate(sw, nu).seconds > 0
+    # measured in the main job at load 5-10: an SBT case took 36 s of worker time, an RFT axial one 4.6 s
+    assert w["sbt"] > 3 * w["rft"]
+    theory = camp.cases[0]
+    theory.inputs["theory_only"] = True
+    assert _unit_work(_Unit("case", "t", theory, [theory])) == 0.0

@@ -1,8 +1,9 @@
 """The progress line of a campaign run: cases done, failed, expected time left.
 
 The time left is the work still to do times the workers' own seconds per unit of work so far,
-over the worker slots (:meth:`Progress.add_work`): a case's work is its resolution (nodes; a
-theory-only case none), its seconds the worker's wall time in its record. The campaign runs its
+over the worker slots (:meth:`Progress.add_work`): a case's work is the run time the cost model
+gives it (:func:`rodsim.preflight.estimate`; a theory-only case none), its seconds the worker's wall
+time in its record. The campaign runs its
 heaviest cases first, so the older estimate (elapsed time per finished simulation times those left)
 read ~27 min for a 58 s main job in its first minutes. Without measured work (cases taken from
 another run) the count-based estimate stays.
@@ -47,7 +48,7 @@ class Progress:
     def __init__(self, name: str, total: int, stored: int, stream=None, enabled: bool = True, sims_todo: int = 0,
                  work_todo: float = 0.0, slots: int = 1):
         self.name, self.total, self.stored = name, total, stored
-        self.work_todo = float(work_todo)  # work (nodes) of the simulations this run has to do
+        self.work_todo = float(work_todo)  # work (estimated seconds) of the simulations this run has to do
         self.work_done = 0.0
         self.work_s = 0.0  # the workers' own seconds for work_done
         self.slots = max(1, int(slots))  # worker slots (set by the runner once the executor is up)
@@ -74,7 +75,7 @@ class Progress:
                                                                 "cases{postfix}")
 
     def add_work(self, work: float, seconds: float | None) -> None:
-        """A unit finished: its work (nodes; 0 for theory-only) and the worker's own seconds for it."""
+        """A unit finished: its work (estimated seconds; 0 for theory-only) and the worker's own seconds for it."""
         if work > 0 and seconds is not None and seconds == seconds and seconds >= 0:
             self.work_done += float(work)
             self.work_s += float(seconds)

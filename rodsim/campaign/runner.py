@@ -198,10 +198,26 @@ def _unit_nodes(u: _Unit) -> int:
 
 
 def _unit_work(u: _Unit) -> float:
-    """What the progress line's time left counts for a unit: the nodes of its simulations (0 theory-only)."""
+    """What the progress line's time left counts for a unit (0 theory-only): the run time the cost model
+    (:func:`rodsim.preflight.estimate`) gives its simulations, its cases' together.
+
+    The model knows what a node costs under each hydrodynamic model (SBT's dense mobility ~``N^3``, RFT
+    ``N``, free motion more), so a unit's share of the work left is right before a case of its kind has
+    finished; the measured seconds per unit of it (:meth:`.progress.Progress.add_work`) scale it to this
+    machine and load. Counted in nodes, the main job's first estimate read 68 s left of a 243 s run (its
+    two SBT cases counted as small RFT cases; measured at load 5-10).
+    """
     if u.theory_only:
         return 0.0
-    return float(_nodes(u.cases[0]) * len({c.key for c in u.cases}))
+    from rodsim import preflight
+    from rodsim.params import Numerics, Swimmer
+
+    c = u.cases[0]
+    try:
+        sec = preflight.estimate(Swimmer(**c.inputs["swimmer"]), Numerics(**c.inputs["numerics"])).seconds
+    except Exception:  # noqa: BLE001 - the progress line must not stop the run: nodes then
+        sec = float(_nodes(c))
+    return float(sec * len({c.key for c in u.cases}))
 
 
 def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = None, scheduler: str | None = None,
