@@ -28,6 +28,8 @@ Modes (any combination; none given: the cost table):
   forcing of this script's own, against rodsim at 1% and 10% on delta z(L)
   (how each side is counted: scripts/benchmarks/pyelastica.py).
   PyElastica is optional (never a dependency): without it the mode says so.
+* ``--eta OUT``: the progress line's time left replayed on a finished campaign run (its records), against
+  the run's actual time (scripts/benchmarks/eta.py).
 * ``--theory``: the time of one theory summary (``rodsim.theory.summary``) per mode.
 
     python scripts/bench.py [--nodes 50 100 200 400 800] [--repeat 5] [--rtol R --atol A]
@@ -38,6 +40,10 @@ Modes (any combination; none given: the cost table):
     python scripts/bench.py --kernels [--baseline /tmp/rodsim-base] [--kernel-repeat 5] [--startup] [--main-job]
     python scripts/bench.py --campaign-scale [--scale-cases 10000] [--scale-modes inline pool localcluster dask]
     python scripts/bench.py --pyelastica [--pe-budget 900] [--pe-rates 100 1000]
+    python scripts/bench.py --eta OUT [--eta-slots 2]
+    ap.add_argument("--eta", default=None, metavar="OUT",
+                    help="replay the progress line's time left on a finished campaign folder OUT")
+    ap.add_argument("--eta-slots", type=int, default=2, help="--eta: the run's worker slots")
     ap.add_argument("--theory", action="store_true", help="the time of one theory summary per mode")
     ap.add_argument("--theory-repeat", type=int, default=21)
 
@@ -96,6 +102,9 @@ def main():
     ap.add_argument("--pe-budget", "--pe-transient-budget", dest="pe_budget", type=float, default=900.0,
                     help="--pyelastica: wall seconds for the long-run stable-step check per rate (0: skip)")
     ap.add_argument("--pe-rates", type=float, nargs="+", default=[100.0, 1000.0], help="--pyelastica: rad/s")
+    ap.add_argument("--eta", default=None, metavar="OUT",
+                    help="replay the progress line's time left on a finished campaign folder OUT")
+    ap.add_argument("--eta-slots", type=int, default=2, help="--eta: the run's worker slots")
     ap.add_argument("--theory", action="store_true", help="the time of one theory summary per mode")
     ap.add_argument("--theory-repeat", type=int, default=21)
     a = ap.parse_args()
@@ -103,6 +112,10 @@ def main():
         from benchmarks.sbt import bench_sbt
 
         return bench_sbt(a)
+    if a.eta:
+        from benchmarks.eta import eta_mode
+
+        return eta_mode(a)
     if a.campaign_scale:
         from benchmarks.campaign_scale import scale_mode
 
