@@ -28,8 +28,6 @@ Modes (any combination; none given: the cost table):
   forcing of this script's own, against rodsim at 1% and 10% on delta z(L)
   (how each side is counted: scripts/benchmarks/pyelastica.py).
   PyElastica is optional (never a dependency): without it the mode says so.
-* ``--stability-lu``: the stability stage (``assess`` at a default run's levels) on SuperLU against the
-  bordered-banded LU, interleaved (scripts/benchmarks/stability.py).
 * ``--eta OUT``: the progress line's time left replayed on a finished campaign run (its records), against
   the run's actual time (scripts/benchmarks/eta.py).
 * ``--theory``: the time of one theory summary (``rodsim.theory.summary``) per mode.
@@ -43,10 +41,6 @@ Modes (any combination; none given: the cost table):
     python scripts/bench.py --campaign-scale [--scale-cases 10000] [--scale-modes inline pool localcluster dask]
     python scripts/bench.py --pyelastica [--pe-budget 900] [--pe-rates 100 1000]
     python scripts/bench.py --eta OUT [--eta-slots 2]
-    python scripts/bench.py --stability-lu [--stability-repeat 7] [--kernel-cases abf salmonella]
-    ap.add_argument("--stability-lu", action="store_true",
-                    help="the stability stage on SuperLU against the bordered-banded LU, interleaved")
-    ap.add_argument("--stability-repeat", type=int, default=7)
     ap.add_argument("--eta", default=None, metavar="OUT",
                     help="replay the progress line's time left on a finished campaign folder OUT")
     ap.add_argument("--eta-slots", type=int, default=2, help="--eta: the run's worker slots")
@@ -108,9 +102,6 @@ def main():
     ap.add_argument("--pe-budget", "--pe-transient-budget", dest="pe_budget", type=float, default=900.0,
                     help="--pyelastica: wall seconds for the long-run stable-step check per rate (0: skip)")
     ap.add_argument("--pe-rates", type=float, nargs="+", default=[100.0, 1000.0], help="--pyelastica: rad/s")
-    ap.add_argument("--stability-lu", action="store_true",
-                    help="the stability stage on SuperLU against the bordered-banded LU, interleaved")
-    ap.add_argument("--stability-repeat", type=int, default=7)
     ap.add_argument("--eta", default=None, metavar="OUT",
                     help="replay the progress line's time left on a finished campaign folder OUT")
     ap.add_argument("--eta-slots", type=int, default=2, help="--eta: the run's worker slots")
@@ -121,10 +112,6 @@ def main():
         from benchmarks.sbt import bench_sbt
 
         return bench_sbt(a)
-    if a.stability_lu:
-        from benchmarks.stability import stability_mode
-
-        return stability_mode(a)
     if a.eta:
         from benchmarks.eta import eta_mode
 
