@@ -22,9 +22,6 @@ from scipy.linalg import lapack
 
 __all__ = ["BorderedBanded"]
 
-#: prototypes by pattern (:meth:`BorderedBanded.for_pattern`)
-_CACHE: dict = {}
-
 
 class BorderedBanded:
     """Factorise and solve ``M x = r`` for CSC matrices on one fixed pattern.
@@ -63,20 +60,6 @@ class BorderedBanded:
         self._gbtrf, self._gbtrs = (lapack.zgbtrf, lapack.zgbtrs) if cplx else (lapack.dgbtrf, lapack.dgbtrs)
         self.factorizations = 0
         self.solves = 0
-
-    @classmethod
-    def for_pattern(cls, pattern, n_border: int = 2, dtype=float) -> "BorderedBanded":
-        """A solver for ``pattern`` (CSC) with its own factors; the slot maps are built once per pattern
-        (:data:`_CACHE`, a few patterns: the levels of a run), not at each call (1-2 ms at 770 unknowns)."""
-        import copy
-
-        key = (pattern.shape, int(n_border), np.dtype(dtype).char, pattern.indptr.tobytes(), pattern.indices.tobytes())
-        proto = _CACHE.get(key)
-        if proto is None:
-            if len(_CACHE) >= 8:
-                _CACHE.clear()
-            proto = _CACHE[key] = cls(pattern, n_border=n_border, dtype=dtype)
-        return copy.copy(proto)
 
     def factor(self, data) -> bool:
         """Factorise the matrix with CSC values ``data``; ``False`` when it is singular."""

@@ -255,6 +255,10 @@ def _lu(K):
     return _DenseLU(K) if isinstance(K, np.ndarray) else splu(K, permc_spec=PERMC)
 
 
+#: bordered-banded solvers by pattern (:func:`_banded_lu`): the slot maps are built once per pattern
+_BANDED: dict = {}
+
+
 def _banded_lu(A, B, sigma, n_border):
     """The bordered-banded LU (:class:`rodsim.linalg.BorderedBanded`) of ``A + sigma B``, or ``None``.
 
@@ -264,13 +268,22 @@ def _banded_lu(A, B, sigma, n_border):
     cheaper to factor and solve here than SuperLU on the same matrix. ``None`` (the caller
     uses SuperLU) for a dense pencil, another pattern, no ``n_border``, or a singular factorisation.
     """
+    import copy
+
     from ..linalg import BorderedBanded
 
     if (n_border is None or isinstance(A, np.ndarray) or A.format != "csc" or B.format != "csc"
             or not A.has_sorted_indices or not B.has_sorted_indices or A.indptr.shape != B.indptr.shape
             or A.nnz != B.nnz or not np.array_equal(A.indptr, B.indptr) or not np.array_equal(A.indices, B.indices)):
         return None
-    lu = BorderedBanded.for_pattern(A, int(n_border), complex if np.iscomplexobj(sigma) else float)
+    dtype = np.dtype(complex if np.iscomplexobj(sigma) else float)
+    key = (A.shape, int(n_border), dtype.char, A.indptr.tobytes(), A.indices.tobytes())
+    proto = _BANDED.get(key)
+    if proto is None:
+        if len(_BANDED) >= 8:
+            _BANDED.clear()
+        proto = _BANDED[key] = BorderedBanded(A, n_border=int(n_border), dtype=dtype)
+    lu = copy.copy(proto)  # the factors are the copy's own (a caller may hold two at once)
     return lu if lu.factor(A.data + sigma * B.data) else None
 
 
