@@ -31,11 +31,9 @@ class BorderedBanded:
     pattern : scipy CSC matrix, the sparsity pattern (values ignored).
     n_border : number of trailing unknowns that couple densely (the swimmer's kinematic block,
         ``SwimmerDAE.n_border``: 2 for ``U``, ``omega``; 8 or 7 in free motion).
-    dtype : ``float`` (LAPACK ``dgbtrf``) or ``complex`` (``zgbtrf``: the stability check's shifted
-        pencils ``A + sigma B``, :mod:`rodsim.steady.stability`).
     """
 
-    def __init__(self, pattern, n_border: int = 2, dtype=float):
+    def __init__(self, pattern, n_border: int = 2):
         n = pattern.shape[0]
         m = self.m = n - n_border
         self.n = n
@@ -55,9 +53,6 @@ class BorderedBanded:
         self._c_slots, self._c_pos = np.flatnonzero(ci), (rows[ci] - m, cols[ci])
         di = (rows >= m) & (cols >= m)
         self._d_slots, self._d_pos = np.flatnonzero(di), (rows[di] - m, cols[di] - m)
-        self.dtype = np.dtype(dtype)
-        cplx = self.dtype.kind == "c"
-        self._gbtrf, self._gbtrs = (lapack.zgbtrf, lapack.zgbtrs) if cplx else (lapack.dgbtrf, lapack.dgbtrs)
         self.factorizations = 0
         self.solves = 0
 
@@ -65,18 +60,17 @@ class BorderedBanded:
         """Factorise the matrix with CSC values ``data``; ``False`` when it is singular."""
         self.factorizations += 1
         m, k = self.m, self.n - self.m
-        dt = self.dtype
-        ab = np.zeros(self._ab_shape, dt)
+        ab = np.zeros(self._ab_shape)
         ab[self._band_pos] = data[self._band_slots]
-        lu, piv, info = self._gbtrf(ab, self.kl, self.ku)
+        lu, piv, info = lapack.dgbtrf(ab, self.kl, self.ku)
         if info != 0:
             return False
         self._lu, self._piv = lu, piv
-        b = np.zeros((m, k), dt)
+        b = np.zeros((m, k))
         b[self._b_pos] = data[self._b_slots]
-        c = np.zeros((k, m), dt)
+        c = np.zeros((k, m))
         c[self._c_pos] = data[self._c_slots]
-        d = np.zeros((k, k), dt)
+        d = np.zeros((k, k))
         d[self._d_pos] = data[self._d_slots]
         Ab, info = self._band_solve(b)
         if info != 0:
@@ -87,28 +81,17 @@ class BorderedBanded:
         self._Ab, self._c, self._S = Ab, c, S
         return True
 
-    def _band_solve(self, rhs, trans: int = 0):
-        x, info = self._gbtrs(self._lu, self.kl, self.ku, rhs, self._piv, trans=trans)
+    def _band_solve(self, rhs):
+        x, info = lapack.dgbtrs(self._lu, self.kl, self.ku, rhs, self._piv)
         return x, info
 
-    def solve(self, r, trans: str = "N") -> np.ndarray:
-        """``M^{-1} r`` (``trans="H"``: ``M^{-H} r``, the conjugate transpose) with the last factorisation.
-
-        The transpose by the same Schur complement: ``S^H z = r_2 - (A^{-1} b)^H r_1``,
-        ``x_1 = A^{-H} (r_1 - c^H z)``.
-        """
+    def solve(self, r) -> np.ndarray:
+        """``M^{-1} r`` with the last factorisation."""
         self.solves += 1
         m = self.m
-        if trans == "H":
-            z = np.linalg.solve(self._S.conj().T, r[m:] - self._Ab.conj().T @ r[:m])
-            x1, _ = self._band_solve(r[:m] - self._c.conj().T @ z, trans=2 if self.dtype.kind == "c" else 1)
-            out = np.empty(self.n, np.result_type(self.dtype, r))
-            out[:m] = x1
-            out[m:] = z
-            return out
         x1, _ = self._band_solve(r[:m])
         z = np.linalg.solve(self._S, r[m:] - self._c @ x1)
-        out = np.empty(self.n, self.dtype)
+        out = np.empty(self.n)
         out[:m] = x1 - self._Ab @ z
         out[m:] = z
         return out

@@ -48,39 +48,3 @@ def test_singular_matrix_is_reported():
     for col in (0, 1, 2, 3):
         data[M.indptr[col]:M.indptr[col + 1]] = 0.0
     assert not BorderedBanded(d.sparsity).factor(data)
-
-
-@pytest.mark.parametrize("mode", ["magnetic", "motor"])
-@pytest.mark.parametrize("trans", ["N", "H"])
-def test_complex_bordered_banded_solve_equals_sparse_lu(mode, trans):
-    """The stability check's shifted pencil ``A + i w B`` (complex), both solves it makes (``M x`` and
-    ``M^H x``: inverse iteration for the right and left eigenvectors) against SuperLU."""
-    sw = rodsim.preset("salmonella" if mode == "motor" else "abf")
-    d = SwimmerDAE(sw, Numerics(nodes=41))
-    rng = np.random.default_rng(3)
-    y = 0.1 * rng.standard_normal(d.n)
-    A, B = d.jacobian_data(y, np.zeros(d.n))
-    data = A + 1j * 7.0 * B
-    bb = BorderedBanded(d.sparsity, n_border=d.n_border, dtype=complex)
-    assert bb.factor(data)
-    M = d.sparsity.copy().astype(complex)
-    M.data = data
-    M = M.tocsc()
-    r = rng.standard_normal(d.n) + 1j * rng.standard_normal(d.n)
-    x = bb.solve(r, trans=trans)
-    x_ref = splu(M).solve(r, trans=trans)
-    cond = np.linalg.cond(M.toarray())
-    assert np.max(np.abs(x - x_ref)) <= 100 * cond * np.finfo(float).eps * np.max(np.abs(x_ref))
-
-
-def test_real_transposed_solve():
-    d = SwimmerDAE(rodsim.preset("abf"), Numerics(nodes=41))
-    rng = np.random.default_rng(4)
-    Jy, _ = d.jacobian_data(0.1 * rng.standard_normal(d.n), np.zeros(d.n))
-    bb = BorderedBanded(d.sparsity, n_border=d.n_border)
-    assert bb.factor(Jy)
-    M = d.matrix(Jy).tocsc()
-    r = rng.standard_normal(d.n)
-    x = bb.solve(r, trans="H")
-    cond = np.linalg.cond(M.toarray())
-    assert np.max(np.abs(M.T @ x - r)) <= 100 * cond * np.finfo(float).eps * np.max(np.abs(r)) * abs(M).max()

@@ -133,8 +133,8 @@ def _dense(A, B):
     return lam[np.isfinite(lam)]
 
 
-def _shift_invert(A, B, sigma, k, n_border=None):
-    from scipy.sparse.linalg import LinearOperator, eigs
+def _shift_invert(A, B, sigma, k):
+    from scipy.sparse.linalg import LinearOperator, eigs, splu
 
     dtype = complex if np.iscomplexobj(sigma) and sigma.imag != 0.0 else float
     if isinstance(A, np.ndarray):  # a dense pencil (nonlocal drag): dense LU
@@ -152,9 +152,8 @@ def _shift_invert(A, B, sigma, k, n_border=None):
         mu = eigs(op, k=k, which="LM", return_eigenvectors=False, tol=1e-10, maxiter=5000, v0=v0)
         mu = mu[np.abs(mu) > 1e-12 * np.max(np.abs(mu))]
         return sigma + 1.0 / mu
-    lu = _banded_lu(A, B, sigma if dtype is complex else sigma.real, n_border)
-    if lu is None:
-        lu = _lu((A + sigma * B).astype(dtype).tocsc())
+    K = (A + sigma * B).astype(dtype).tocsc()
+    lu = splu(K, permc_spec=PERMC)
     Bt = B.astype(dtype)
     op = LinearOperator(A.shape, matvec=lambda v: -lu.solve(Bt @ v), dtype=dtype)
     # a fixed start vector: ARPACK's random one makes the last digits differ run to run
@@ -190,7 +189,7 @@ def shifts(dae, y, rates=None) -> list:
     return out
 
 
-def eigen_error(A, B, lam: complex, iterations: int = 3, n_border=None):
+def eigen_error(A, B, lam: complex, iterations: int = 3):
     """``(lambda', error)``: the eigenvalue nearest ``lam`` of the pencil ``(A, B)``, refined, and a bound on its error.
 
     Right and left eigenvectors ``v``, ``u`` by inverse iteration with ``A + lam B``
@@ -199,13 +198,12 @@ def eigen_error(A, B, lam: complex, iterations: int = 3, n_border=None):
     (what the eigen-solver left) plus ``ROUNDOFF eps`` times the componentwise
     condition ``|u|^T (|A| + |lambda| |B|) |v| / |u^H B v|`` (what round-off in the
     Jacobian's entries can move the eigenvalue by, to first order). Non-dimensional.
-    ``n_border``: the pencil's kinematic border (:func:`_banded_lu`; ``None``: SuperLU).
     """
 
     lam = complex(lam)
     K = _complex(A + lam * B)
     try:
-        lu = _banded_lu(A, B, lam, n_border) or _lu(K)
+        lu = _lu(K)
     except (RuntimeError, ValueError):  # exactly singular at lam: step off by a relative 1e-12
         lam = lam * (1 + 1e-12) + 1e-300
         K = _complex(A + lam * B)
@@ -255,39 +253,7 @@ def _lu(K):
     return _DenseLU(K) if isinstance(K, np.ndarray) else splu(K, permc_spec=PERMC)
 
 
-#: bordered-banded solvers by pattern (:func:`_banded_lu`): the slot maps are built once per pattern
-_BANDED: dict = {}
-
-
-def _banded_lu(A, B, sigma, n_border):
-    """The bordered-banded LU (:class:`rodsim.linalg.BorderedBanded`) of ``A + sigma B``, or ``None``.
-
-    For a sparse pencil on the swimmer's pattern (``A``, ``B`` CSC with one pattern, the unknowns
-    node by node and the ``n_border`` kinematic unknowns last): LAPACK's banded LU with partial
-    pivoting and the border's Schur complement, the factorisation IDA and Newton use, about 4x
-    cheaper to factor and solve here than SuperLU on the same matrix. ``None`` (the caller
-    uses SuperLU) for a dense pencil, another pattern, no ``n_border``, or a singular factorisation.
-    """
-    import copy
-
-    from ..linalg import BorderedBanded
-
-    if (n_border is None or isinstance(A, np.ndarray) or A.format != "csc" or B.format != "csc"
-            or not A.has_sorted_indices or not B.has_sorted_indices or A.indptr.shape != B.indptr.shape
-            or A.nnz != B.nnz or not np.array_equal(A.indptr, B.indptr) or not np.array_equal(A.indices, B.indices)):
-        return None
-    dtype = np.dtype(complex if np.iscomplexobj(sigma) else float)
-    key = (A.shape, int(n_border), dtype.char, A.indptr.tobytes(), A.indices.tobytes())
-    proto = _BANDED.get(key)
-    if proto is None:
-        if len(_BANDED) >= 8:
-            _BANDED.clear()
-        proto = _BANDED[key] = BorderedBanded(A, n_border=int(n_border), dtype=dtype)
-    lu = copy.copy(proto)  # the factors are the copy's own (a caller may hold two at once)
-    return lu if lu.factor(A.data + sigma * B.data) else None
-
-
-def refined(A, B, lam: complex, rounds: int = 4, n_border=None):
+def refined(A, B, lam: complex, rounds: int = 4):
     """:func:`eigen_error` repeated (Rayleigh-quotient iteration) until it moves ``lam`` by less than ``REFINE_TOL``.
 
     Returns ``(lambda, error, converged)``: a Ritz value that is not an eigenvalue of
@@ -296,7 +262,7 @@ def refined(A, B, lam: complex, rounds: int = 4, n_border=None):
     lam = complex(lam)
     err = float("inf")
     for _ in range(rounds):
-        new, err = eigen_error(A, B, lam, n_border=n_border)
+        new, err = eigen_error(A, B, lam)
         moved = abs(new - lam)
         lam = complex(new)
         if moved <= REFINE_TOL * max(abs(lam), 1e-300):
@@ -304,7 +270,7 @@ def refined(A, B, lam: complex, rounds: int = 4, n_border=None):
     return lam, err, False
 
 
-def _confirmed_rightmost(A, B, lam, rounds: int = 6, n_border=None):
+def _confirmed_rightmost(A, B, lam, rounds: int = 6):
     """``(lambda, error)``: the rightmost of the candidates ``lam``, refined until it stays the rightmost.
 
     The rightmost Ritz value is refined (:func:`refined`); candidates within ``REFINE_TOL`` of the
@@ -319,7 +285,7 @@ def _confirmed_rightmost(A, B, lam, rounds: int = 6, n_border=None):
         i = int(np.argmax([c.real if k not in done or done[k][1] else -np.inf for k, c in enumerate(cands)]))
         if i in done:
             return cands[i], done[i][0]
-        lr, err, ok = refined(A, B, cands[i], n_border=n_border)
+        lr, err, ok = refined(A, B, cands[i])
         if ok:
             cands[i] = lr
             tol = REFINE_TOL * abs(lr)
@@ -332,12 +298,6 @@ def _confirmed_rightmost(A, B, lam, rounds: int = 6, n_border=None):
     return cands[i], done.get(i, (float("inf"), True))[0]
 
 
-def _border(dae):
-    """The kinematic border of ``dae``'s sparse pencil (:func:`_banded_lu`), ``None`` when it has none."""
-    n = getattr(dae, "n_border", None)
-    return None if n is None or getattr(dae, "sparsity", None) is None else int(n)
-
-
 def _candidates(dae, y, A, B, dense_max, k, rates=None):
     if dae.n <= dense_max:
         lam = _dense(A, B)
@@ -345,7 +305,7 @@ def _candidates(dae, y, A, B, dense_max, k, rates=None):
         lam = []
         for sigma in shifts(dae, y, rates):
             try:
-                lam.extend(_shift_invert(A, B, sigma, k, _border(dae)))
+                lam.extend(_shift_invert(A, B, sigma, k))
             except Exception:  # noqa: BLE001 - ARPACK may fail to converge; assess() falls back
                 continue
         lam = np.array(lam)
@@ -380,7 +340,7 @@ def growth_rate(dae, y, dense_max: int = 0, k: int = 6, *, all_eigenvalues: bool
     if all_eigenvalues:
         return lam
     if refine and dae.n > dense_max:
-        return _confirmed_rightmost(A, B, lam, n_border=_border(dae))[0]
+        return _confirmed_rightmost(A, B, lam)[0]
     return complex(lam[np.argmax(lam.real)])
 
 
@@ -486,21 +446,20 @@ def assess(dae, y, *, dense_max: int = DENSE_MAX, growth=None, operator=None) ->
         if abs(lam.real) >= RESOLVE_BAND * abs(lam) and not lam0:
             pass  # resolved as it stands (RESOLVE_BAND): the old rule, no refinement
         elif ritz is not None and method == "sparse":
-            lam, err = _confirmed_rightmost(A, B, ritz, n_border=_border(dae))
+            lam, err = _confirmed_rightmost(A, B, ritz)
         else:
-            lam, err, _ = refined(A, B, lam, n_border=_border(dae))
+            lam, err, _ = refined(A, B, lam)
         cands = [(lam, 0.0 if err is None else err)]
         if lam0:
             # the wobble pair: the Ritz value nearest i lambda0 (the search included that shift), refined
             # unless it is the rightmost one just refined (the usual case: the pair decays slowest)
-            near = ritz if ritz is not None else _shift_invert(A, B, 1j * lam0 * (1.0 + WOBBLE_OFFSET), 2,
-                                                                 _border(dae))
+            near = ritz if ritz is not None else _shift_invert(A, B, 1j * lam0 * (1.0 + WOBBLE_OFFSET), 2)
             near = np.where(near.imag < 0, near.conjugate(), near)
             lw = complex(near[np.argmin(np.abs(near - 1j * lam0))])
             if abs(lw - complex(lam.real, abs(lam.imag))) <= 1e-6 * abs(lw):
                 lw, ew = complex(lam.real, abs(lam.imag)), err
             else:
-                lw, ew, _ = refined(A, B, lw, n_border=_border(dae))
+                lw, ew, _ = refined(A, B, lw)
             if lw.imag < 0:
                 lw = lw.conjugate()
             wob = (lw, ew)
