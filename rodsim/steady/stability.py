@@ -16,11 +16,7 @@ Two ways to find the rightmost eigenvalue:
   motion, ``i lambda0`` (the wobble pair: the precession of the torque
   direction about its steady value, ``lambda0`` the rigid body's nutation rate
   of the current shape, ``SwimmerDAE.wobble_rate``; docs/free_motion.md); the
-  conjugate shifts are implied because the pencil is real. The solves with ``A + sigma B``
-  (and, for the refinement, its conjugate transpose) use the bordered-banded LU of
-  :class:`rodsim.linalg.BorderedBanded` (complex for ``sigma = i omega``), which IDA and Newton use
-  too, where the pencil is on the swimmer's pattern; SuperLU otherwise or when that LU finds its band
-  singular.
+  conjugate shifts are implied because the pencil is real.
   ``tests/test_stability.py`` checks the sparse rightmost eigenvalue against
   dense QZ on both sides of the loss of stability.
 
