@@ -95,3 +95,107 @@ def test_on_a_terminal_the_line_is_a_tqdm_bar_and_elsewhere_one_line_per_update(
     pr.update(sim=True)
     pr.update(sim=True)
     assert len(f.getvalue().splitlines()) == 2 and "\r" not in f.getvalue()
+
+
+def test_a_record_file_is_checked_on_its_bytes_and_edits_are_caught(tmp_path, monkeypatch):
+    # issue 23: a record's file is its canonical JSON with the checksum last, so a load checks the bytes
+    # and does not serialise the parsed record again (4 ms of a 66 kB main-job record)
+    import json
+
+    import rodsim.campaign.store as S
+
+    out = tmp_path / "c"
+    rodsim.run_campaign(_campaign(), out, workers=0, report=False)
+    st = S.Store(out)
+    files = sorted((out / "cases").glob("*.json"))
+    recs = {p.stem: st.load(p.stem) for p in files}
+    assert all(why is None for _, why in recs.values())
+    # the new layout is checked without record_checksum
+    calls = []
+    real = S.record_checksum
+    monkeypatch.setattr(S, "record_checksum", lambda r: (calls.append(1), real(r))[1])
+    assert st.load(files[0].stem)[1] is None and not calls
+    # an edit that keeps the layout (one value changed in the text): caught on the bytes, then on the record
+    text = files[0].read_text()
+    rec = json.loads(text)
+    assert rec["theory"], "a theory-only record carries numbers to edit"
+    edited = text.replace('"status":"theory"', '"status":"error"', 1)
+    assert edited != text
+    files[0].write_text(edited)
+    assert "checksum" in st.load(files[0].stem)[1]
+    # a store written before (indented, spaced, checksum in sorted position) still loads, by the record
+    old = json.loads(files[1].read_text())
+    files[1].write_text(json.dumps(old, sort_keys=True, indent=2))
+    calls.clear()
+    assert st.load(files[1].stem) == (old, None) and calls
+
+
+def test_theory_only_cases_go_in_batches_and_a_failing_one_is_lost_alone(tmp_path, monkeypatch):
+    # issue 23: one task per theory-only case cost ~90 ms of Dask's round trip against the case's ~10 ms;
+    # they now travel in batches (worker.compute_batch); a case whose function raises is lost, not its batch
+    import rodsim.campaign.runner as R
+    from rodsim.campaign.executor import Executor
+
+    submitted = []
+
+    class Counting(Executor):  # runs in this process, but is not "inline": batching applies
+        kind = "pool"
+        n_slots = 1
+
+        def submit(self, fn, *args):
+            submitted.append(fn.__name__)
+            return super().submit(fn, *args)
+
+    monkeypatch.setattr(R, "make_executor", lambda workers=None, scheduler=None: Counting())
+    toml = TOML.replace("alpha_deg = [20, 40, 60]", "alpha_deg = [10, 20, 30, 40, 50, 60, 70, 80]").replace(
+        "P = [1e-4, 1e-2]", "P = [1e-4, 1e-3, 1e-2]")
+    camp = parse_campaign(tomllib.loads(toml))
+    victim = camp.cases[5]
+    real = R.compute_case
+
+    def flaky(inputs, key, code):
+        if inputs == victim.inputs:
+            raise MemoryError("injected")
+        return real(inputs, key, code)
+
+    monkeypatch.setattr(R, "compute_case", flaky)
+    summ = rodsim.run_campaign(camp, tmp_path / "c", report=False, progress=False)
+    # 24 cases, window 2: batches of 24 // 8 = 3
+    assert len(camp.cases) == 24 and submitted == ["compute_batch"] * 8
+    assert summ.computed == 23 and set(summ.lost) == {victim.key} and "MemoryError: injected" in summ.lost[victim.key]
+    # the next run computes the lost one
+    monkeypatch.setattr(R, "compute_case", real)
+    submitted.clear()
+    summ = rodsim.run_campaign(camp, tmp_path / "c", report=False, progress=False)
+    assert summ.stored == 23 and summ.computed == 1 and submitted == ["compute_case"]
+
+
+def test_the_time_left_weighs_a_unit_by_the_cost_model():
+    # issue 23: counted in nodes, the main job's first estimate read 68 s left of a 243 s run: its SBT cases
+    # (dense mobility, ~N^3) weighed like RFT cases of as many nodes. The work is now preflight.estimate's time
+    from rodsim import preflight
+    from rodsim.campaign.runner import _Unit, _unit_work
+    from rodsim.params import Numerics
+
+    toml = TOML.replace("theory_only = true", "theory_only = false") + """
+[[group]]
+name = "abf_sbt"
+preset = "abf"
+[group.swimmer]
+hydrodynamics = "sbt"
+[group.sweep]
+alpha_deg = [40]
+P = [1e-2]
+"""
+    camp = parse_campaign(tomllib.loads(toml))
+    rft = next(c for c in camp.cases if c.inputs["swimmer"]["hydrodynamics"] == "rft")
+    sbt = next(c for c in camp.cases if c.inputs["swimmer"]["hydrodynamics"] == "sbt")
+    w = {k: _unit_work(_Unit("case", "k", c, [c])) for k, c in (("rft", rft), ("sbt", sbt))}
+    for k, c in (("rft", rft), ("sbt", sbt)):
+        sw, nu = rodsim.Swimmer(**c.inputs["swimmer"]), Numerics(**c.inputs["numerics"])
+        assert w[k] == preflight.estimate(sw, nu).seconds > 0
+    # measured in the main job at load 5-10: an SBT case took 36 s of worker time, an RFT axial one 4.6 s
+    assert w["sbt"] > 3 * w["rft"]
+    theory = camp.cases[0]
+    theory.inputs["theory_only"] = True
+    assert _unit_work(_Unit("case", "t", theory, [theory])) == 0.0

@@ -97,7 +97,9 @@ def _shape_block(res, sw, theory_mod):
         return None, {}
     s = np.asarray(res.s, float)
     dr = np.asarray(res.delta_r, float)  # extrapolated when the run was
-    fo = np.asarray(theory_mod.first_order_shape(sw, s), float)
+    from .regime import first_order_shape_at
+
+    fo = first_order_shape_at(sw, s)
     diff = np.linalg.norm(dr - fo, axis=1)
     fo_norm = np.linalg.norm(fo, axis=1)
     metrics = {
@@ -330,4 +332,20 @@ def _error_cases(inputs: dict, bid: str, key: str, code: dict, message: str) -> 
         rec = _json_safe(clean(rec))
         rec["checksum"] = record_checksum(rec)
         out.append(rec)
+    return out
+
+
+def compute_batch(tasks: list) -> list:
+    """Run several small units in one task (:data:`rodsim.campaign.runner.BATCH_MAX`): ``[(fn, *args), ...]``.
+
+    One round trip to the executor for many cheap cases (theory-only: ~10 ms each, against ~90 ms of
+    Dask's scheduling per task). Returns, in order, ``(record, None)`` for each unit, or ``(None, why)``
+    when its function raised (the unit is then lost, as a task that raised would be).
+    """
+    out = []
+    for fn, *args in tasks:
+        try:
+            out.append((fn(*args), None))
+        except Exception as e:  # noqa: BLE001 - the caller loses this unit, not the batch
+            out.append((None, f"{type(e).__name__}: {e}".replace("\n", " ")[:300]))
     return out
