@@ -243,7 +243,7 @@ def make_ida(dae, numerics, t_max: float, drive=None, max_steps: int | None = No
 
 def _gmres_banded(dae, guard, cnt, stopped, lag):
     """IDA's GMRES for an exact sparse Jacobian: its bordered-banded LU, and products with it."""
-    precond, jactimes = _banded_callbacks(dae, guard, cnt, stopped)
+    precond, jactimes = BandedGMRES(dae, guard, cnt, stopped).callbacks()
     return dict(krylov_dim=5, precond=precond, jactimes=jactimes)
 
 
@@ -269,44 +269,66 @@ def _guarded_jacobian(dae, guard: dict, yy, yyp, cj):
     return Jy, Jyp, data
 
 
-def _banded_callbacks(dae, guard: dict, cnt: Counters, stopped):
-    """Preconditioner and Jacobian-vector product for IDA's GMRES from :class:`rodsim.linalg.BorderedBanded`.
+class BandedGMRES:
+    """IDA's GMRES callbacks on :class:`rodsim.linalg.BorderedBanded`, one object: :meth:`psetup`,
+    :meth:`psolve` and :meth:`jvsolve` share the last setup's Jacobian and its LU.
 
     The preconditioner is the exact bordered-banded LU of ``dF/dy + cj dF/dyp``
     at IDA's last setup, and ``J v`` uses the same ``dF/dy``, ``dF/dyp`` with
     the current ``cj``: GMRES then converges in one iteration to the solve a
     direct method would give (IDA's modified Newton with a stored Jacobian).
+    The LU's storage is made at the first setup. The preconditioner solve is the identity while
+    ``stopped()`` or before a usable factorisation; a non-finite solve sets ``guard["bad"]``
+    (the run's status), as :func:`rodsim.steady.krylov.banded_psolve` does.
     """
-    import sksundae as sun
 
-    from ..linalg import BorderedBanded
+    def __init__(self, dae, guard: dict, cnt: Counters, stopped):
+        self.dae, self.guard, self.cnt, self.stopped = dae, guard, cnt, stopped
+        self.bb = None
+        self.Jy = self.Jyp = None
+        self.ok = False
 
-    bb = BorderedBanded(dae.sparsity, n_border=dae.n_border)
-    store = {"Jy": None, "Jyp": None, "ok": False}
-
-    def psetup(t, yy, yyp, res, cj):
+    def psetup(self, t, yy, yyp, res, cj):
+        dae, cnt = self.dae, self.cnt
         cnt.njev += 1
-        got = None if stopped() else _guarded_jacobian(dae, guard, yy, yyp, cj)
+        got = None if self.stopped() else _guarded_jacobian(dae, self.guard, yy, yyp, cj)
         if got is None:
-            store["ok"] = False
+            self.ok = False
             return
         Jy, Jyp, data = got
-        store["Jy"], store["Jyp"] = dae.matrix(Jy).tocsr(), dae.matrix(Jyp).tocsr()
+        self.Jy, self.Jyp = dae.matrix(Jy).tocsr(), dae.matrix(Jyp).tocsr()
         cnt.nlu += 1
-        store["ok"] = bb.factor(data)
-        if not store["ok"]:
-            guard["bad"] = "singular Jacobian (banded LU)"
+        if self.bb is None:
+            from ..linalg import BorderedBanded
 
-    psolve = _krylov.banded_psolve(bb, store, guard, stopped)
+            self.bb = BorderedBanded(dae.sparsity, n_border=dae.n_border)
+        self.ok = self.bb.factor(data)
+        if not self.ok:
+            self.guard["bad"] = "singular Jacobian (banded LU)"
 
-    def jvsolve(t, yy, yyp, res, v, Jv, cj):
-        if stopped() or store["Jy"] is None:
+    def psolve(self, t, yy, yyp, res, rvec, zvec, cj, delta):
+        if self.stopped() or not self.ok:
+            zvec[:] = rvec
+            return
+        z = self.bb.solve(np.asarray(rvec))
+        if not np.all(np.isfinite(z)):
+            self.guard["bad"] = "preconditioner solve not finite"
+            zvec[:] = rvec
+            return
+        zvec[:] = z
+
+    def jvsolve(self, t, yy, yyp, res, v, Jv, cj):
+        if self.stopped() or self.Jy is None:
             Jv[:] = v
             return
         v = np.asarray(v)
-        Jv[:] = store["Jy"] @ v + cj * (store["Jyp"] @ v)
+        Jv[:] = self.Jy @ v + cj * (self.Jyp @ v)
 
-    return sun.ida.IDAPrecond(psetup, psolve), sun.ida.IDAJacTimes(None, jvsolve)
+    def callbacks(self):
+        """scikit-sundae's ``(precond, jactimes)`` of this object."""
+        import sksundae as sun
+
+        return sun.ida.IDAPrecond(self.psetup, self.psolve), sun.ida.IDAJacTimes(None, self.jvsolve)
 
 
 def _consistent_rates(dae, y, drive):
@@ -425,18 +447,20 @@ def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, 
     """
     max_steps = numerics.max_steps if max_steps is None else int(max_steps)
     t_relax = relaxation_time(dae)
-    d0 = 1.0 if drive is None else drive(0.0)
-    y, yp = _consistent_rates(dae, np.array(y0, float), d0)
-    _deadline.check("while setting up the run")
+    # the solver first (its tolerances and callbacks need no state), then the consistent start it begins from
     cnt = Counters()
     lag = None
     if dae.hydro.lagging and numerics.lagged_mobility and not transient_samples:
         lag = _krylov.Lag(dae)
-        lag.refresh(y)
     atol_now = deformation_atol(dae, numerics, dae.initial_state(1.0))
-    _deadline.check("while setting up the run")
     solver, guard, rtol = make_ida(dae, numerics, t_max, drive=drive, max_steps=max_steps, counters=cnt,
                                    deadline=deadline, lag=lag, atol_abs=atol_now)
+    _deadline.check("while setting up the run")
+    d0 = 1.0 if drive is None else drive(0.0)
+    y, yp = _consistent_rates(dae, np.array(y0, float), d0)
+    if lag is not None:
+        lag.refresh(y)
+    _deadline.check("while setting up the run")
     out = Relaxation(NOT_STEADY, "", y.copy(), yp.copy(), 0.0, 0, math.inf, rtol, cnt)
     init = solver.init_step(0.0, y, yp)
     if not init.success:

@@ -78,10 +78,6 @@ def _speed(dae, y) -> float:
         return math.nan
 
 
-def _converged(nr) -> bool:
-    return bool(nr.converged and np.all(np.isfinite(nr.y)))
-
-
 def polish(built: Built, start: Start, numerics, deadline: float) -> Polished:
     """Newton on the steady equations from ``start``.
 
@@ -98,7 +94,7 @@ def polish(built: Built, start: Start, numerics, deadline: float) -> Polished:
                         start.path)
     nr = newton_steady(dae, start.y, tol=numerics.newton_tol)
     newton = {"converged": nr.converged, "iterations": nr.iterations, "message": nr.message}
-    if _converged(nr):
+    if nr.success:
         return Polished(nr.y, STEADY, nr.message, start.path, newton, nr.iterations, {}, nr.operator)
     if not (start.refinable and numerics.fallback and time.perf_counter() < deadline):
         return Polished(start.y, NOT_STEADY, message("newton_failed", path=start.path, newton=nr.message), start.path,
@@ -113,7 +109,7 @@ def polish(built: Built, start: Start, numerics, deadline: float) -> Polished:
                                                       newton=nr.message, fallback=fb.message),
                         start.path, newton, iterations, record)
     again = newton_steady(dae, fb.y, tol=numerics.newton_tol)
-    ok = _converged(again)
+    ok = again.success
     return Polished(again.y if ok else fb.y, STEADY, message("refined_by_continuation", newton=nr.message,
                                                              fallback=fb.message),
                     PATH_NEWTON_CONTINUATION, newton, iterations + again.iterations, record,
@@ -128,11 +124,12 @@ def _polish_transient(dae, start: Start, numerics, deadline: float) -> Polished:
     if time.perf_counter() > deadline:
         return Polished(y, NOT_STEADY, message("late_polish", wall_time_max=numerics.wall_time_max,
                                                before=start.message), start.path, {}, iterations, start.fallback)
+    U_ida = _speed(dae, y)
     nr = start.newton if start.newton is not None else newton_steady(dae, y, tol=numerics.newton_tol)
     if start.newton is None:
         iterations += nr.iterations
     sc = dae.scales
-    U_ida, U_new = _speed(dae, y), _speed(dae, nr.y)
+    U_new = _speed(dae, nr.y)
     newton = {
         "converged": nr.converged,
         "iterations": nr.iterations,
@@ -142,7 +139,7 @@ def _polish_transient(dae, start: Start, numerics, deadline: float) -> Polished:
         "shape_max_diff": float(np.max(np.abs(nr.y[dae.pos_idx] - y[dae.pos_idx]))) * dae.eps * sc.length,
         "message": nr.message,
     }
-    if _converged(nr):
+    if nr.success:
         return Polished(nr.y, STEADY, start.message, start.path, newton, iterations, start.fallback, nr.operator)
     return Polished(y, NOT_STEADY, message("polish_failed", newton=nr.message), start.path, newton, iterations,
                     start.fallback)

@@ -50,7 +50,8 @@ class NewtonResult:
 
     @property
     def success(self) -> bool:
-        return self.converged
+        """Converged to a finite state (the level's polish takes the iterate only then)."""
+        return bool(self.converged and np.all(np.isfinite(self.y)))
 
     @property
     def status(self) -> str:
