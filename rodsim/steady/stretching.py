@@ -4,6 +4,7 @@ its steady solve's remaining error; a :class:`rodsim.steady.level.Level` in, the
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -42,12 +43,11 @@ def stretching(lv: Level, numerics, check: bool) -> Level:
     bound = inx.local_bound_solver(dae, y) if dense else None
     d = inx.newton_correction(dae, y, bound if bound is not None else solver)
 
-    def fields_of(y_):
-        return kinematic_fields(dae, y_, lv.fields) if dense else steady_fields(dae, y_)
-
+    # the fields of a nearby shape: its kinematics on the level's loads (nonlocal drag), else all of them
+    fields_of = functools.partial(kinematic_fields, like=lv.fields) if dense else steady_fields
     phys = lv.fields
-    lim = steady_fields(dae, y_inf) if inext or not dense else fields_of(y_inf)
-    f1 = fields_of(y + d)
+    lim = steady_fields(dae, y_inf) if inext or not dense else fields_of(dae, y_inf)
+    f1 = fields_of(dae, y + d)
     q0, q1 = lv.quantities(phys), lv.quantities(f1)
     tol = {k: float(np.max(np.abs(np.asarray(q1[k], float) - np.asarray(q0[k], float)))) for k in q0}
     tol["delta_r"] = float(np.max(np.abs(d[dae.pos_idx]))) * dae.eps * dae.scales.length
