@@ -28,7 +28,7 @@ kinematics, the message ``MESSAGES["wall_time_out"]`` saying where it stopped.
 
 from __future__ import annotations
 
-import dataclasses
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -38,88 +38,17 @@ from . import deadline as _deadline
 from .kernels.warmup import prepare as prepare_kernels
 from .hydro.base import IRREGULAR
 from .params import Numerics, Swimmer
-from .plan import TRANSIENT_MIN_PER_TURN, Plan, make_plan
+from .plan import TRANSIENT_MIN_PER_TURN, make_plan
 from .result import QUANTITIES, Result, assemble, not_computed
-from .status import NOT_STEADY, PATH_COARSE_TRANSIENT, STEADY, UNSTABLE, message
+from .status import NOT_STEADY, STEADY, UNSTABLE, message
 from .steady import budget as _budget
-from .steady.build import build
-from .steady.level import level, roundoff_level
-from .steady.start import relax_from_rigid, start_at
-from .steady.stretching import stretching
+from .steady.levels import ROUNDOFF_LIMIT, steady_levels
 from .steady.budget import ROUNDOFF_SHAPE_ERROR
 from .steady.extrapolate import combine, combine_tail, ladder
 from .steady.fields import positions_SI
-from .steady.ida import shape_roundoff
 
 __all__ = ["run", "bounded", "steady_levels", "extrapolated", "result_from_levels", "past_stability", "Extrapolated",
            "ROUNDOFF_LIMIT", "ROUNDOFF_SHAPE_ERROR", "TRANSIENT_MIN_PER_TURN"]
-
-#: above this relative round-off of the deformation (:func:`rodsim.steady.ida.shape_roundoff`, base
-#: level) nothing is computed: the shape is the rigid helix to within round-off (docs/stiff_limit.md)
-ROUNDOFF_LIMIT = 0.1
-
-
-def steady_levels(swimmer: Swimmer, numerics: Numerics, *, start=None, deadline: float | None = None,
-                  transient_samples: int = 0, on_step=None, plan: Plan | None = None):
-    """Every resolution's steady state: ``(levels, relaxation)``.
-
-    ``start=None``: the base level by IDA from the rigid helix (:func:`run`'s path),
-    then each refined level by Newton from the interpolated coarser one. ``start``
-    = a list of ``(nodes, y)`` (e.g. the levels of a neighbouring case, as
-    :func:`rodsim.continuation.follow_stiffness` passes them): each level by
-    Newton from its own ``y`` (path ``continuation``), a missing level from the
-    coarser one. Every level gets its stability verdict; the loop stops at the
-    first level that is not steady. ``relaxation`` is ``None`` without IDA.
-    ``plan``: the case's :class:`rodsim.plan.Plan` (its levels' nodes and coarser transient), else made here
-    (without the resource preflight).
-    """
-    plan = plan or make_plan(swimmer, numerics, transient_samples=transient_samples, preflight=False)
-    Ns = plan.nodes
-    deadline = time.perf_counter() + numerics.wall_time_max if deadline is None else deadline
-    # each level composed from its stages (steady.build -> steady.start -> steady.level.level), each taking
-    # the one before as data
-    b0 = build(swimmer, numerics, Ns[0])
-    r_off = shape_roundoff(b0.dae, b0.y_rigid)
-    _deadline.check("while setting up the run")
-    if r_off > ROUNDOFF_LIMIT:
-        return [roundoff_level(b0, r_off, ROUNDOFF_LIMIT)], None
-    starts = dict(start or [])
-    rel = base = None
-    if start is None:
-        Nc = plan.transient_nodes
-        if Nc is not None:
-            # the transient at half the base resolution, then Newton at the base (the transient only has
-            # to find the steady state; every reported level is Newton's and checked)
-            nu_c = dataclasses.replace(numerics, nodes=Nc, check_stability=False)
-            b_c = build(swimmer, nu_c)
-            s_c = relax_from_rigid(b_c, nu_c, deadline, 0, on_step)
-            pre, rel = level(b_c, s_c, nu_c, deadline), s_c.relaxation
-            if pre.status == STEADY:
-                cand = level(b0, start_at(b0, None, pre), numerics, deadline)
-                if cand.status == STEADY:
-                    base = dataclasses.replace(
-                        cand, path=PATH_COARSE_TRANSIENT.format(nodes=Nc),
-                        newton_iterations=cand.newton_iterations + pre.newton_iterations,
-                        message=message("coarse_transient", transient=pre.message, coarse=Nc, nodes=Ns[0],
-                                        newton=cand.message))
-        if base is None:
-            nu0 = dataclasses.replace(numerics, nodes=Ns[0])
-            s0 = relax_from_rigid(b0, nu0, deadline, transient_samples, on_step)
-            base, rel = level(b0, s0, nu0, deadline), s0.relaxation
-    else:
-        base = level(b0, start_at(b0, starts.get(Ns[0]), None), numerics, deadline)
-    levels = [dataclasses.replace(base, roundoff=r_off)]
-    for N in Ns[1:] if base.status == STEADY else ():
-        b = build(swimmer, numerics, N)
-        lv = level(b, start_at(b, starts.get(N), levels[-1]), numerics, deadline)
-        levels.append(lv)
-        if lv.status != STEADY:
-            break
-    # the inextensible limit beside the physical rod (its error checked on the base level), and each level's
-    # steady-solve error: the stretching stage of every steady level
-    levels = [stretching(lv, numerics, check=k == 0) if lv.status == STEADY else lv for k, lv in enumerate(levels)]
-    return levels, rel
-
 
 @dataclass(frozen=True)
 class Extrapolated:
@@ -258,16 +187,14 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, theory: bool = Tr
     prepare_kernels(swimmer)  # compiled kernels loaded (or compiled), on this case, before the run's clock starts
     t_start = time.perf_counter()
 
-    got = []
-
-    def compute():
-        got.append(steady_levels(swimmer, numerics, deadline=t_start + numerics.wall_time_max,
-                                 transient_samples=transient_samples, on_step=on_step, plan=p))
-
-    res = bounded(swimmer, numerics, compute, theory=theory, t_start=t_start)
-    if res is not None:  # the steady part's budget ran out: nothing computed
-        return res
-    levels, rel = got[0]
+    out = bounded(swimmer, numerics, functools.partial(steady_levels, swimmer, numerics,
+                                                        deadline=t_start + numerics.wall_time_max,
+                                                        transient_samples=transient_samples, on_step=on_step,
+                                                        plan=p),
+                  theory=theory, t_start=t_start)
+    if isinstance(out, Result):  # the steady part's budget ran out: nothing computed
+        return out
+    levels, rel = out
     # past the loss of stability: the attractor, on its own budget after the steady part's (docs/attractor.md 4.4)
     att = past_stability(swimmer, numerics, levels)
     return result_from_levels(swimmer, numerics, levels, rel, theory=theory, t_start=t_start,
