@@ -5,7 +5,7 @@ level and their check (:func:`rodsim.params.resolution`), the hydrodynamic model
 mobility size per level (:meth:`rodsim.hydro.base.HydroModel.mobility_size`), the resource preflight
 (:func:`rodsim.preflight.check`: a case that cannot fit is refused before anything runs), and the
 resolution of a coarser transient (:data:`TRANSIENT_MIN_PER_TURN`). :func:`rodsim.solve.run` makes the
-plan; the levels (:func:`rodsim.solve.steady_levels`) read their nodes from it instead of asking again.
+plan; the levels (:func:`rodsim.steady.levels.steady_levels`) read their nodes from it instead of asking again.
 """
 
 from __future__ import annotations

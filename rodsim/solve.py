@@ -2,7 +2,7 @@
 
 :func:`run` composes two things and nothing else:
 
-1. the levels (:func:`steady_levels`): the base resolution from the rigid helix, each refined
+1. the levels (:func:`steady_levels`, :mod:`rodsim.steady.levels`): the base resolution from the rigid helix, each refined
    level (node spacing halved) by Newton from the interpolated coarser one; each level is the
    engine's pipeline build -> relax -> polish -> stability -> fields (:mod:`rodsim.steady.level`).
    A rod too stiff for double precision ends at once (:data:`ROUNDOFF_LIMIT`); under a model that

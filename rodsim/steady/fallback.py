@@ -85,7 +85,7 @@ def _newton(dae, y0, tol, max_iter):
     # Chord steps, which may contract by as little as REUSE_CONTRACTION per update, need 18 or more
     # updates from the rigid helix and ran out of it (robustness sweep: Salmonella motor, 60 deg, 75 nodes)
     nr = _newton_mod.newton_steady(dae, y0, tol=tol, max_iter=max_iter, reuse=False)
-    ok = nr.converged and bool(np.all(np.isfinite(nr.y)))
+    ok = _newton_mod.succeeded(nr)
     return nr, ok
 
 

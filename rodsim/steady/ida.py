@@ -33,7 +33,7 @@ from .. import deadline as _deadline
 from ..hydro.base import OPERATOR, SPARSE
 from ..status import DIVERGED, NOT_STEADY, SOLVER_FAILED, STEADY, message
 from . import krylov as _krylov
-from .newton import NewtonResult, newton_steady
+from .newton import NewtonResult, newton_steady, succeeded
 from .relax import relaxation_time
 
 __all__ = ["linear_response_size", "shape_roundoff", "make_ida", "effective_tolerances", "relax", "Relaxation", "Counters", "shape_rate", "max_edge_turn"]
@@ -380,7 +380,7 @@ def _near_steady(dae, y, newton_tol: float):
         from .newton import newton_krylov
 
         nl = newton_krylov(dae, y, tol=newton_tol, max_iter=NEAR_NEWTON_ITER, lagged_only=True)
-        if not (nl.converged and np.all(np.isfinite(nl.y))):
+        if not succeeded(nl):
             return None, math.inf, math.nan
         q = nl.y[dae.pos_idx]
         if float(np.max(np.abs(y[dae.pos_idx] - q))) > 2.0 * NEAR_DISTANCE * float(np.max(np.abs(q))):
@@ -389,7 +389,7 @@ def _near_steady(dae, y, newton_tol: float):
     else:
         start = y
     nr = newton_steady(dae, start, tol=newton_tol, max_iter=NEAR_NEWTON_ITER)
-    if not (nr.converged and np.all(np.isfinite(nr.y))):
+    if not succeeded(nr):
         return None, math.inf, math.nan
     q_star = nr.y[dae.pos_idx]
     scale = float(np.max(np.abs(q_star)))

@@ -116,7 +116,7 @@ def tangent_error(swimmer, numerics, dae, y, y_inf, quantities, newton_tol: floa
     tangent is ``|q(1/k) - q_pred| / (1 - 1/k)^2``.
     """
     from ..swimmer import SwimmerDAE
-    from .newton import newton_steady
+    from .newton import newton_steady, succeeded
 
     k = CHECK_FACTOR
     sw_k = dataclasses.replace(swimmer, stretching_stiffness=k * swimmer.EA)
@@ -124,7 +124,7 @@ def tangent_error(swimmer, numerics, dae, y, y_inf, quantities, newton_tol: floa
     c = 1.0 - 1.0 / k
     y_pred = y + c * (y_inf - y)
     nr = newton_steady(dae_k, y_pred, tol=newton_tol)
-    if not (nr.converged and np.all(np.isfinite(nr.y))):
+    if not succeeded(nr):
         return None, message("stretching_check_failed", factor=k, newton=nr.message)
     q1, qi, qk = quantities(dae, y), quantities(dae, y_inf), quantities(dae_k, nr.y)
     out = {}

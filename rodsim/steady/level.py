@@ -22,7 +22,7 @@ outcomes before it as data:
   solve's remaining error (``time_tolerance``), the terms of the error budget (:mod:`rodsim.steady.budget`).
 
 :func:`level` runs polish, stability and fields on a build and its start, and returns the
-:class:`Level`; :mod:`rodsim.solve` composes the stages of the levels of one case (:func:`base_level` and
+:class:`Level`; :mod:`rodsim.steady.levels` composes the stages of the levels of one case (:func:`base_level` and
 :func:`newton_level` are the same compositions for one level). A time-dependent driver can call each
 stage on its own.
 """
@@ -41,7 +41,7 @@ from ..swimmer import SwimmerDAE
 from .build import Built, build, rigid_state
 from .fallback import continuation
 from .fields import steady_fields
-from .newton import newton_steady
+from .newton import newton_steady, succeeded
 from .stability import verdict
 from .start import FALLBACK_WALL_SHARE, Start, relax_from_rigid, start_at
 
@@ -94,7 +94,7 @@ def polish(built: Built, start: Start, numerics, deadline: float) -> Polished:
                         start.path)
     nr = newton_steady(dae, start.y, tol=numerics.newton_tol)
     newton = {"converged": nr.converged, "iterations": nr.iterations, "message": nr.message}
-    if nr.success:
+    if succeeded(nr):
         return Polished(nr.y, STEADY, nr.message, start.path, newton, nr.iterations, {}, nr.operator)
     if not (start.refinable and numerics.fallback and time.perf_counter() < deadline):
         return Polished(start.y, NOT_STEADY, message("newton_failed", path=start.path, newton=nr.message), start.path,
@@ -109,7 +109,7 @@ def polish(built: Built, start: Start, numerics, deadline: float) -> Polished:
                                                       newton=nr.message, fallback=fb.message),
                         start.path, newton, iterations, record)
     again = newton_steady(dae, fb.y, tol=numerics.newton_tol)
-    ok = again.success
+    ok = succeeded(again)
     return Polished(again.y if ok else fb.y, STEADY, message("refined_by_continuation", newton=nr.message,
                                                              fallback=fb.message),
                     PATH_NEWTON_CONTINUATION, newton, iterations + again.iterations, record,
@@ -139,7 +139,7 @@ def _polish_transient(dae, start: Start, numerics, deadline: float) -> Polished:
         "shape_max_diff": float(np.max(np.abs(nr.y[dae.pos_idx] - y[dae.pos_idx]))) * dae.eps * sc.length,
         "message": nr.message,
     }
-    if nr.success:
+    if succeeded(nr):
         return Polished(nr.y, STEADY, start.message, start.path, newton, iterations, start.fallback, nr.operator)
     return Polished(y, NOT_STEADY, message("polish_failed", newton=nr.message), start.path, newton, iterations,
                     start.fallback)

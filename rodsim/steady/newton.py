@@ -12,7 +12,7 @@ from .. import deadline as _deadline
 from ..hydro.base import OPERATOR
 from ..status import NOT_STEADY, STEADY, message
 
-__all__ = ["NewtonResult", "newton_steady", "newton_krylov", "NEWTON", "STALL_TOL", "REFRESH_RATIO", "LINEAR_RTOL"]
+__all__ = ["NewtonResult", "succeeded", "newton_steady", "newton_krylov", "NEWTON", "STALL_TOL", "REFRESH_RATIO", "LINEAR_RTOL"]
 
 STALL_TOL = 1e-6  # a stalled update below this (scaled unknowns) is round-off ...
 STALL_ROUNDOFF = 100.0  # ... and below this many eps_mach / P (issue 17)
@@ -29,6 +29,11 @@ DAMPING_HALVINGS = 4
 #: factor at least. Below ~1e-7 the stretching stiffness's round-off, projected on the soft modes, is the
 #: floor of the preconditioned residual (measured at 194 nodes: 1.6e-7): tighter solves stall there
 LINEAR_RTOL = 1e-6
+
+
+def succeeded(nr) -> bool:
+    """A Newton outcome (``converged``, ``y``) that converged to a finite state: the only one a caller takes."""
+    return bool(nr.converged and np.all(np.isfinite(nr.y)))
 
 
 @dataclass(frozen=True)
@@ -50,8 +55,8 @@ class NewtonResult:
 
     @property
     def success(self) -> bool:
-        """Converged to a finite state (the level's polish takes the iterate only then)."""
-        return bool(self.converged and np.all(np.isfinite(self.y)))
+        """Converged to a finite state (:func:`succeeded`)."""
+        return succeeded(self)
 
     @property
     def status(self) -> str:
