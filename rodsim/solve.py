@@ -184,7 +184,7 @@ def run(swimmer: Swimmer, numerics: Numerics | None = None, *, theory: bool = Tr
     # the run resolved once (numerics as used, levels, model, preflight) and passed down as data
     p = make_plan(swimmer, numerics, transient_samples=transient_samples)
     numerics = p.numerics
-    prepare_kernels(swimmer)  # compiled kernels loaded (or compiled), on this case, before the run's clock starts
+    prepare_kernels()  # compiled kernels loaded (or compiled) before the run's clock starts
     t_start = time.perf_counter()
 
     out = bounded(swimmer, numerics, functools.partial(steady_levels, swimmer, numerics,

@@ -18,25 +18,19 @@ __all__ = ["prepare"]
 _DONE = {"ok": False}
 
 
-def prepare(swimmer=None) -> float:
-    """Every compiled kernel called once on a tiny discretisation of ``swimmer`` (default the abf preset):
-    the real call path and argument types; seconds taken.
+def prepare() -> float:
+    """Every compiled kernel called once on a tiny swimmer (the real call path and argument types); seconds taken.
 
-    Once per process; a no-op with the NumPy kernels. :func:`rodsim.solve.run` calls it first, with its
-    case's swimmer.
+    Once per process; a no-op with the NumPy kernels. :func:`rodsim.solve.run` calls it first.
     """
     if _DONE["ok"] or not compiled():
         return 0.0
-    from ..params import Numerics
+    from ..params import Numerics, preset
     from ..swimmer import SwimmerDAE
 
-    if swimmer is None:
-        from ..params import preset
-
-        swimmer = preset("abf")
     t0 = time.perf_counter()
     _DONE["ok"] = True
-    d = SwimmerDAE(swimmer, Numerics(nodes=12))
+    d = SwimmerDAE(preset("abf"), Numerics(nodes=12))
     y, yp = d.initial_state(), np.zeros(d.n)
     d.residual(y, yp)
     d.jacobian_data(y, yp)
