@@ -212,6 +212,58 @@ def test_the_tail_uses_the_measured_multiplier_else_the_prior():
     assert la.tail_factor == pytest.approx(1.0, rel=1e-12)  # its own, once measured
 
 
+def _crossings(radii, period, sigma, start_amplitude):
+    """What the acceptance sees after the last of a sequence of section radii (crossing states ``x* + r_k v``)."""
+    from rodsim.dynamics.trajectory import orbit_accepted
+
+    r = np.asarray(radii, float)
+    change = abs(r[-1] - r[-2]) / r[-1]  # the max-norm change of x* + r v over its deviation
+    d = np.diff(r[-4:])
+    ratio = d[1:] / d[:-1]
+    mu = float(np.mean(ratio)) if np.all((ratio > 0) & (ratio < 1)) else math.nan
+    tail = mu / (1 - mu) if math.isfinite(mu) else 1.0
+    g = math.log(r[-1] / r[-2]) / period
+    return orbit_accepted(change, 0.0, tail, g, sigma, float(r[-1]), start_amplitude)
+
+
+def test_a_slowly_growing_linear_mode_is_not_a_periodic_orbit():
+    # the linear mode grows by exp(sigma T) per cycle: with sigma T = 5e-6 its cycles agree to 5e-6 < CYCLE_TOL,
+    # and its changes grow (no geometric tail), so the test of agreeing cycles alone accepts it
+    from rodsim.dynamics.trajectory import CYCLE_TOL, orbit_accepted
+
+    T, sigma, a0 = 2 * math.pi, 5e-6 / (2 * math.pi), 3e-5
+    r = a0 * np.exp(sigma * T * np.arange(10))
+    ok, why = _crossings(r, T, sigma, a0)
+    assert not ok and "grow" in why
+    assert abs(r[-1] - r[-2]) / r[-1] < CYCLE_TOL and orbit_accepted(5e-6, 0.0, 1.0, sigma, sigma, r[-1], None)[0]
+    # a mode the integration does not grow (IDA's damping: the held rotating helix at rtol 1e-6, measured growth
+    # 0.03 Re lambda, amplitude 1.1 times the start's) is refused too
+    r = a0 * 1.1 * np.exp(0.03 * sigma * T * np.arange(10))
+    ok, why = _crossings(r, T, sigma, a0)
+    assert not ok and "start's amplitude" in why
+
+
+def test_a_contracting_orbit_is_accepted():
+    # the return map near a limit cycle: r_k = A (1 - c mu^k), mu = exp(-2 sigma T) (the amplitude multiplier of a
+    # supercritical Hopf orbit), A = 0.3 L far above a start of 3e-5 L
+    T, sigma = 2 * math.pi, 0.01 / (2 * math.pi)
+    mu = math.exp(-2 * sigma * T)
+    k = np.arange(1, 700)
+    r = 0.3 * (1 - 0.5 * mu**k)
+    accepted = [n for n in range(4, len(r)) if _crossings(r[:n + 1], T, sigma, 3e-5)[0]]
+    assert accepted, "a contracting sequence must be accepted"
+    first = accepted[0]
+    # accepted when the remaining distance change mu/(1 - mu) is below TAIL_TOL = 1e-4 of the amplitude ...
+    remaining = abs(0.3 - r[first]) / r[first]
+    assert remaining < 1.01e-4
+    # ... and not earlier: the cycle before was still beyond it
+    assert not _crossings(r[:first], T, sigma, 3e-5)[0]
+    # the same sequence from a start near the attractor (a refined level) is accepted at the same cycle
+    from rodsim.dynamics.trajectory import orbit_accepted
+
+    assert orbit_accepted(abs(r[first] - r[first - 1]) / r[first], 0.0, mu / (1 - mu), 0.0, sigma, r[first], None)[0]
+
+
 def test_a_monitor_with_local_reach_flags_what_the_global_reach_flags():
     # a helix whose free half swings through its fixed half: the per-chunk reach (twice the larger motion of the
     # two chunks plus 2 r) must keep every pair the pass-through test can flag (checked against gap's global reach)

@@ -38,7 +38,7 @@ from .contact import ContactMonitor
 from .section import Observer, Section
 from .stepper import Stepper, StepperFailure, default_atol
 
-__all__ = ["follow", "LevelAttractor", "SAMPLES_PER_PERIOD", "CYCLE_TOL", "MAX_CYCLES", "KINDS"]
+__all__ = ["follow", "orbit_accepted", "LevelAttractor", "SAMPLES_PER_PERIOD", "CYCLE_TOL", "MAX_CYCLES", "KINDS"]
 
 KINDS = ATTRACTORS
 #: samples per expected period (IDA's interpolant; crossings and means between them by cubic Hermite)
@@ -68,6 +68,13 @@ RTOL_MIN = 1e-9
 APPROACH_JUMP = 0.5
 #: ... until below this growth the reduced-rank extrapolation takes over
 APPROACH = 0.1
+#: from a linear start, an orbit's amplitude is at least this multiple of the start's: ``1/sqrt(LINEAR_BAND)``
+#: (:func:`orbit_accepted`)
+LEAVE_START = 1.0 / math.sqrt(_x.LINEAR_BAND)
+#: fresh cycles at the start's amplitude growing below (1 - FIT_BAND) Re lambda before IDA's tolerance is
+#: divided by DAMPED_TIGHTEN (its damping per cycle, proportional to rtol, outweighs the growth)
+DAMPED_CYCLES = 2
+DAMPED_TIGHTEN = 100.0
 #: the motion has died out when the deviation from the unstable state has shrunk by this factor ...
 DECAY_FACTOR = 1e-4
 #: ... or the shape rate (max |xdot| T / max deviation) stays below this over a whole expected period
@@ -112,6 +119,9 @@ class LevelAttractor:
     plane: tuple | None = None  # the section's (normal, side, sense): a refined level crosses the same plane
 
     multiplier_prior: float = math.nan  # the coarser level's multiplier: used until this level measures its own
+    refusals: int = 0  # agreeing cycle pairs refused because the motion was still in the linear regime
+    refusal: str = ""  # why the last one was refused
+    tightenings: int = 0  # IDA's tolerance divided because the linear mode did not grow at Re lambda
 
     @property
     def tail_factor(self) -> float:
@@ -185,7 +195,8 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
     cnt = out.counters
     state = dict(policy="stored" if policy == "auto" else policy, phase="growth" if linear_start else "near", seq=[], sense=None,
                  last_r=None, last_cross=None, since_restart=0, sat=math.inf, amp=[], rate=[], agree=0, fit=[],
-                 rtol=float(rtol), rtol0=float(rtol), changes=[])
+                 rtol=float(rtol), rtol0=float(rtol), changes=[],
+                 linear_start=bool(linear_start), amp0=None)
 
     def restart(t, y):
         dev = max(float(np.max(np.abs(_shape(dae, y) - shape_star))), 1e-300)
@@ -311,12 +322,49 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
     return out
 
 
+def orbit_accepted(change: float, period_change: float, tail_factor: float, growth: float, sigma: float,
+                   amplitude: float, start_amplitude: float | None) -> tuple[bool, str]:
+    """Whether two successive cycles close a periodic orbit: ``(accepted, why refused)``.
+
+    ``why`` is non-empty when the cycles agree (crossing states within :data:`CYCLE_TOL` of the
+    amplitude, periods within :data:`CYCLE_TOL`, the geometric tail ``change x tail_factor`` below
+    :data:`TAIL_TOL`) but the motion is still the linear mode. From a start in the linear regime
+    (``start_amplitude`` given: the first cycle's free-end amplitude; ``None`` for a start near the
+    attractor) an orbit also needs
+
+    * ``growth`` (the last cycle's growth rate of the section coordinate) at most
+      :data:`APPROACH` ``sigma`` (``sigma = Re lambda``): a linear mode grows at ``sigma``, and two of
+      its cycles agree to ``exp(sigma T) - 1``, below :data:`CYCLE_TOL` when ``sigma T`` is;
+    * ``amplitude >= start_amplitude / sqrt(LINEAR_BAND)`` (:data:`LEAVE_START`): under the Landau law
+      ``g = sigma (1 - (A/A_sat)^2)`` the start would otherwise have grown more than
+      :data:`~rodsim.dynamics.extrapolation.LINEAR_BAND` below ``sigma``, i.e. not have been in the
+      linear regime the method starts in; an orbit at the start's amplitude is a mode the integration
+      does not grow (measured: the held rotating helix at 1.5 P_c, docs/attractor.md 2.5).
+    """
+    agree = (change < CYCLE_TOL and change * tail_factor < TAIL_TOL
+             and (not math.isfinite(period_change) or period_change < CYCLE_TOL))
+    if not agree:
+        return False, ""
+    if start_amplitude is None or not sigma > 0:
+        return True, ""
+    if not (math.isfinite(growth) and growth <= APPROACH * sigma):
+        return False, (f"cycles agree to {change:.2g} but still grow at {growth / sigma:.3g} Re lambda "
+                       f"(the linear mode)")
+    if amplitude < LEAVE_START * start_amplitude:
+        return False, (f"cycles agree to {change:.2g} at {amplitude / start_amplitude:.3g} times the start's "
+                       f"amplitude (below {LEAVE_START:.3g}: still the linear regime)")
+    return True, ""
+
+
 def _progress(out: LevelAttractor) -> str:
     if not out.cycles:
         return "no complete cycle"
     c = out.cycles[-1]
-    return (f"last cycle: period {c.period:.6g}, amplitude {c.amplitude:.4g} L, cycle-to-cycle change "
-            f"{out.change:.2g} of the amplitude")
+    txt = (f"last cycle: period {c.period:.6g}, amplitude {c.amplitude:.4g} L, cycle-to-cycle change "
+           f"{out.change:.2g} of the amplitude")
+    if out.refusals:
+        txt += f"; {out.refusals} agreeing cycle pairs refused, the last: {out.refusal}"
+    return txt
 
 
 def _after_cycle(out, state, cyc, g, sigma, dae, y_star, shape_star):
@@ -329,6 +377,8 @@ def _after_cycle(out, state, cyc, g, sigma, dae, y_star, shape_star):
     extrapolation of the return map.
     """
     amp = cyc.amplitude
+    if state["linear_start"] and state.get("amp0") is None:
+        state["amp0"] = amp  # the start's amplitude (the first cycle opens on the start itself)
     fresh = state["since_restart"] >= 2 and math.isfinite(g)  # the first cycle after a (re)start carries transients
     if fresh and sigma > 0 and abs(g / sigma - 1) < FIT_BAND:
         state["fit"].append((amp, g))
@@ -356,9 +406,13 @@ def _after_cycle(out, state, cyc, g, sigma, dae, y_star, shape_star):
                 out.multiplier = float(min(np.mean(r), TAIL_MULTIPLIER_MAX)) if np.all((r > 0) & (r < 1)) else math.nan
             else:
                 out.multiplier = math.nan
-        # agreeing cycles, and (when the changes decay geometrically) an orbit not far beyond them
-        ok = (out.change < CYCLE_TOL and out.change * out.tail_factor < TAIL_TOL
-              and (prev is None or out.period_change < CYCLE_TOL))
+        # agreeing cycles, and (when the changes decay geometrically) an orbit not far beyond them; from a
+        # start in the linear regime, an orbit that has left it (cycles of a barely growing mode agree too)
+        ok, why = orbit_accepted(out.change, out.period_change if prev is not None else 0.0, out.tail_factor,
+                                 g, sigma, cyc.amplitude, state["amp0"])
+        if why and state["since_restart"] >= 3:
+            out.refusals += 1
+            out.refusal = why
         # the cycle that a restart opened carries the restart's transient in its means: the two compared
         # cycles must both be later ones
         state["agree"] = state["agree"] + 1 if (ok and state["since_restart"] >= 3) else 0
@@ -369,6 +423,23 @@ def _after_cycle(out, state, cyc, g, sigma, dae, y_star, shape_star):
             return "done"
     if not fresh:
         return None
+    # a linear mode that the integration does not grow: IDA's own damping per cycle (proportional to rtol) is not
+    # small against sigma T. Measured (held rotating helix, 1.5 P_c, sigma T = 2.3e-4): growth 0.03 sigma at
+    # rtol = 1e-6, 0.96-0.99 sigma at 1e-8. At the start's amplitude the Landau law cannot bend the growth (see
+    # orbit_accepted): tighten and restart from this crossing
+    if (sigma > 0 and state["phase"] == "growth" and state["amp0"] is not None
+            and amp < LEAVE_START * state["amp0"] and g < (1.0 - FIT_BAND) * sigma):
+        state["damped"] = state.get("damped", 0) + 1
+        if state["damped"] >= DAMPED_CYCLES and state["rtol"] > RTOL_MIN:
+            state["rtol"] = max(state["rtol"] / DAMPED_TIGHTEN, RTOL_MIN)
+            state["damped"] = 0
+            out.rtol_used = state["rtol"]
+            out.tightenings += 1
+            return np.array(cyc.y_cross)
+        if state["rtol"] > RTOL_MIN:
+            return None
+    else:
+        state["damped"] = 0
     if sigma > 0 and g > APPROACH * sigma and state["phase"] == "growth":
         f = 1.0
         if g >= NONLINEAR_PHASE * sigma:

@@ -1,0 +1,53 @@
+"""The held rotating helix just past its loss of stability: a mode that grows by 2.3e-4 per cycle is followed, not
+accepted as a periodic orbit (issue 21; docs/attractor.md 2.5).
+
+abf's helix, mode = rotation, translation = held, no head, 12 intervals per turn (98 nodes), at P = 1.5 P_c with
+P_c = 12431 (mu omega L^4/EI) measured by ``scripts/attractor_study.py --case rotation --intervals-per-turn 12``.
+Before the fix IDA's damping at rtol = 1e-6 cancelled the growth (measured 0.03 Re lambda) and the run was accepted
+as ``periodic`` after 9 cycles at 1.1 times the start's amplitude.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+import rodsim
+from rodsim.dynamics.attractor import _steady_scale
+from rodsim.dynamics.mode import start_state, unstable_mode
+from rodsim.dynamics.trajectory import START_FRACTION, follow
+from rodsim.params import Numerics
+from rodsim.status import PERIODIC
+from rodsim.steady import newton_steady
+from rodsim.steady import stability as S
+from rodsim.steady.drive import from_phys, scaled, to_phys
+from rodsim.swimmer import SwimmerDAE
+
+P_C = 12431.0
+
+
+def test_a_barely_growing_mode_of_the_held_rotating_helix_is_grown_not_accepted():
+    sw0 = rodsim.preset("abf", mode="rotation", translation="held", head_radius=0.0, rotation_rate=1000.0)
+    nu = Numerics(intervals_per_turn=12)
+    nu = dataclasses.replace(nu, intervals_per_turn=nu.per_turn(sw0), extrapolate=False)
+    nu = dataclasses.replace(nu, nodes=nu.nodes_for(sw0))
+    prev = None
+    for P in list(np.geomspace(50, 5e3, 12)) + list(np.geomspace(5e3, 1.5 * P_C, 24)):  # continuation
+        d = SwimmerDAE(scaled(sw0, P / sw0.P), nu)
+        nr = newton_steady(d, d.initial_state() if prev is None else from_phys(d, prev), max_iter=60, reuse=False)
+        assert nr.converged, nr.message
+        prev = to_phys(d, nr.y)
+    st = S.assess(d, nr.y)
+    assert st.growth_rate > 0
+    mode = unstable_mode(d, nr.y, complex(st.growth_rate, st.growth_frequency) / d.scales.rate)
+    y0 = start_state(d, nr.y, mode, START_FRACTION * _steady_scale(d, nr.y), sign=1.0)
+    la = follow(d, nu, nr.y, y0, sigma=mode.lam.real, period=mode.period, deadline=time.perf_counter() + 600.0,
+                rtol=1e-6, max_cycles=12)
+    assert la.kind != PERIODIC, la.message
+    # the tolerance was tightened and the mode grew: measured 1500x the first cycle's amplitude by cycle 12
+    # (0.05 L; growth 0.96-0.99 Re lambda at rtol 1e-8); 100x leaves room for a jump fewer
+    assert la.tightenings >= 1 and la.rtol_used <= 1e-8
+    assert la.cycles[-1].amplitude > 100 * la.cycles[0].amplitude
+    assert la.growth and all(abs(g / mode.lam.real - 1) <= 0.05 for _, g in la.growth)
