@@ -16,6 +16,7 @@ from ..status import STEADY
 __all__ = [
     "build_rows",
     "branch_records",
+    "added_rows",
     "FLOOR_COLS",
     "FLOOR_OF",
     "rel_err",
@@ -121,14 +122,21 @@ def build_rows(campaign, records: dict) -> list[dict]:
         rec = records.get(c.key)
         if rec is not None:
             rows.append(_row(campaign, c.meta, c.key, rec))
+    return rows + added_rows(campaign, records, "refinement")
+
+
+def added_rows(campaign, records: dict, role: str) -> list[dict]:
+    """The rows of the cases the branches added with ``role`` (``refinement``: to locate limits; ``loss``: at
+    factors of the loss of stability, issue 21), branch by branch in ascending P (``case_role`` = ``role``)."""
+    rows = []
     for b in getattr(campaign, "branches", ()):
         brec = records.get(b.key)
         if brec is None:
             continue
         listing = (brec.get("result") or {}).get("cases") or []
-        extra = [(ent, records.get(ent.get("key"))) for ent in listing if ent.get("role") == "refinement"]
+        extra = [(ent, records.get(ent.get("key"))) for ent in listing if ent.get("role") == role]
         for ent, rec in sorted((x for x in extra if x[1] is not None), key=lambda x: x[0].get("P") or 0.0):
-            meta = dict(b.meta, P_target=ent.get("P"), axis_P=ent.get("P"), case_role="refinement")
+            meta = dict(b.meta, P_target=ent.get("P"), axis_P=ent.get("P"), case_role=role)
             rows.append(_row(campaign, meta, ent["key"], rec))
     return rows
 

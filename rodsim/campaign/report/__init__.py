@@ -48,23 +48,32 @@ def _cpu_s(records) -> float:
                if r.get("worker_cpu_s") is not None and "branch" not in r)
 
 
-def _header(campaign, rows, run_info, cpu_s: float = 0.0) -> list[str]:
-    """Title, description, case and status counts, code versions, last run, completeness."""
+def _count(rows, col) -> dict:
+    """``{value: cases}`` of column ``col`` (a case shared by two groups counted once)."""
+    n = defaultdict(int)
+    for v in {r["key"]: r[col] for r in rows}.values():
+        n[v] += 1
+    return n
+
+
+def _header(campaign, rows, run_info, cpu_s: float = 0.0, loss=()) -> list[str]:
+    """Title, description, case and status counts (``loss``: the rows of the cases the branches added at factors
+    of the loss of stability, counted apart), code versions, last run, completeness."""
     lines = [f"# Campaign `{campaign.name}`\n", campaign.description.strip() + "\n" if campaign.description else ""]
     main = [r for r in rows if r.get("case_role") != "refinement"]
     n_ref = len(rows) - len(main)
     # a case shared by two groups (one key) has a row in each: count cases, not rows
     main_keys = {r["key"] for r in main}
     n_sim = len({r["key"] for r in main if not r["theory_only"]})
-    status = defaultdict(int)
-    for st in {r["key"]: r["status"] for r in rows}.values():
-        status[st] += 1
+    status = _count(rows, "status")
     total = len({c.key for c in campaign.cases})
     sim_wall = sum(r["wall_time_s"] for r in rows if not r["theory_only"] and math.isfinite(r["wall_time_s"]))
     versions = sorted({f"{r['code_version']} ({r['source_hash']})" for r in rows})
     nb = len(getattr(campaign, "branches", ()))
     lines.append(f"Cases: {len(main_keys)} of {total} stored ({n_sim} simulated, {len(main_keys) - n_sim} theory only"
                  + (f"; {nb} stiffness branches, which added {n_ref} cases to locate limits" if nb else "")
+                 + (f" and {len({r['key'] for r in loss})} past the loss of stability (status: "
+                    + ", ".join(f"{k} {v}" for k, v in sorted(_count(loss, "status").items())) + ")" if loss else "")
                  + f"); status: {', '.join(f'{k} {v}' for k, v in sorted(status.items()))}. "
                  f"Solver wall time summed over cases: {sim_wall:.1f} s"
                  + (f"; worker CPU time summed over the tasks: {cpu_s:.1f} s" if cpu_s else "")
@@ -145,7 +154,8 @@ def write_outputs(campaign, records: dict, out: str | Path, *, run_info: dict | 
     with folder_lock(out), batch():
         rows = an.build_rows(campaign, records)
         write_csv(rows, out / "cases.csv")
-        lines = _header(campaign, rows, run_info, _cpu_s(records))
+        loss = an.added_rows(campaign, records, "loss")
+        lines = _header(campaign, rows, run_info, _cpu_s(records), loss)
         sections = []
         regime_section = None
         if "regime" in campaign.analyses:
@@ -181,7 +191,7 @@ def write_outputs(campaign, records: dict, out: str | Path, *, run_info: dict | 
         for s in sections:
             lines.extend(s.lines)
         lines.append("## Failures\n")
-        lines.extend(failures.section(rows).lines)
+        lines.extend(failures.section(rows, loss).lines)
         lines.extend(events.section(campaign, records, Store(out).runs()).lines)
         for s in sections:
             for fig in s.figures:
