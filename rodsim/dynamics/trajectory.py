@@ -71,7 +71,7 @@ APPROACH = 0.1
 #: from a linear start, an orbit's amplitude is at least this multiple of the start's: ``1/sqrt(LINEAR_BAND)``
 #: (:func:`orbit_accepted`)
 LEAVE_START = 1.0 / math.sqrt(_x.LINEAR_BAND)
-#: fresh cycles at the start's amplitude growing below (1 - FIT_BAND) Re lambda before IDA's tolerance is
+#: fresh cycles at the start's amplitude growing below (1 - LINEAR_BAND) Re lambda before IDA's tolerance is
 #: divided by DAMPED_TIGHTEN (its damping per cycle, proportional to rtol, outweighs the growth)
 DAMPED_CYCLES = 2
 DAMPED_TIGHTEN = 100.0
@@ -423,12 +423,13 @@ def _after_cycle(out, state, cyc, g, sigma, dae, y_star, shape_star):
             return "done"
     if not fresh:
         return None
-    # a linear mode that the integration does not grow: IDA's own damping per cycle (proportional to rtol) is not
-    # small against sigma T. Measured (held rotating helix, 1.5 P_c, sigma T = 2.3e-4): growth 0.03 sigma at
-    # rtol = 1e-6, 0.96-0.99 sigma at 1e-8. At the start's amplitude the Landau law cannot bend the growth (see
-    # orbit_accepted): tighten and restart from this crossing
+    # a linear mode that the integration does not grow at sigma: IDA's own damping per cycle (~2.5e-4 at rtol =
+    # 1e-6, proportional to rtol) is not small against sigma T. Measured: held rotating helix at 1.5 P_c (sigma T
+    # = 2.3e-4) growth 0.03 sigma at rtol = 1e-6, 0.96-0.99 sigma at 1e-8; abf axial 15 deg at 1.1 P_c (sigma T =
+    # 6.6e-4) 0.58 sigma at 1e-6, too far below sigma for the jumps. At the start's amplitude the Landau law
+    # cannot bend the growth by more than LINEAR_BAND (see orbit_accepted): tighten, restart from this crossing
     if (sigma > 0 and state["phase"] == "growth" and state["amp0"] is not None
-            and amp < LEAVE_START * state["amp0"] and g < (1.0 - FIT_BAND) * sigma):
+            and amp < LEAVE_START * state["amp0"] and g < (1.0 - _x.LINEAR_BAND) * sigma):
         state["damped"] = state.get("damped", 0) + 1
         if state["damped"] >= DAMPED_CYCLES and state["rtol"] > RTOL_MIN:
             state["rtol"] = max(state["rtol"] / DAMPED_TIGHTEN, RTOL_MIN)
