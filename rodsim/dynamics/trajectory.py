@@ -9,6 +9,8 @@ expected period, records every cycle between crossings of the Poincare section
 * ``periodic``: two successive cycles of plain integration (neither opened by a
   restart) agree: their closing crossing states to :data:`CYCLE_TOL` of the amplitude
   (max norm over the shape unknowns) and their periods to :data:`CYCLE_TOL` relative;
+  from a linear start the motion must also have left the linear regime
+  (:func:`orbit_accepted`);
 * ``steady``: the motion dies out. Either the deviation from the unstable steady state
   decays (the start was below the loss of stability: the steady state attracts), or the
   shape stops moving elsewhere; then Newton from the last state gives the steady state;
