@@ -45,7 +45,8 @@ def make_plan(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_s
     """The :class:`Plan` of ``rodsim.run(swimmer, numerics)`` (``preflight=False``: without the resource check,
     ``estimate`` then ``None``: a driver that checked its cases itself).
 
-    Raises, in this order: :class:`rodsim.preflight.ResourceRefused` when the case cannot fit in memory or in
+    Raises, in this order: ``TypeError`` when ``swimmer`` is not a :class:`rodsim.Swimmer` or ``numerics``
+    not a :class:`rodsim.Numerics`; :class:`rodsim.preflight.ResourceRefused` when the case cannot fit in memory or in
     (many times) its ``wall_time_max``; :class:`rodsim.ConfigError` when its resolution cannot resolve the helix
     (:func:`rodsim.params.check_resolution`).
 
@@ -55,6 +56,13 @@ def make_plan(swimmer: Swimmer, numerics: Numerics | None = None, *, transient_s
     that declares ``coarse_transient`` (with the lagged mobility); not when the transient itself is the output
     (``transient_samples``).
     """
+    # a preset name or a dict would fail deep inside (AttributeError): name the argument instead
+    if not isinstance(swimmer, Swimmer):
+        raise TypeError(f"swimmer: expected a rodsim.Swimmer (e.g. rodsim.preset('abf')), "
+                        f"got {type(swimmer).__name__} {swimmer!r:.60}")
+    if numerics is not None and not isinstance(numerics, Numerics):
+        raise TypeError(f"numerics: expected a rodsim.Numerics or None, got {type(numerics).__name__} "
+                        f"{numerics!r:.60}")
     numerics = numerics or Numerics()
     if numerics.intervals_per_turn is None:
         numerics = dataclasses.replace(numerics, intervals_per_turn=numerics.per_turn(swimmer))

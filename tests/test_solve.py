@@ -208,3 +208,12 @@ def test_newton_update_outside_the_state_space_is_a_failed_update_not_a_crash():
     nr = newton_steady(dae, dae.initial_state())  # the first update (a fresh Jacobian's) is the one refused
     assert not nr.converged and "left the state space" in nr.message and "injected" in nr.message
     assert np.all(np.isfinite(nr.y))
+
+
+@pytest.mark.parametrize("args, field", [(("abf",), "swimmer"), (({"helix_angle": 0.5},), "swimmer"),
+                                         ((None,), "swimmer"), ((rodsim.preset("abf"), {"nodes": 40}), "numerics")])
+def test_run_names_an_argument_of_the_wrong_type(args, field):
+    # a preset's name passed for the swimmer used to end in an AttributeError deep in the resolution check
+    with pytest.raises(TypeError, match=rf"^{field}: expected a rodsim\.") as e:
+        rodsim.run(*args)
+    assert "\n" not in str(e.value)
