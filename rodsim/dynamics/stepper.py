@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..hydro.base import OPERATOR
-from ..steady.ida import CONSISTENT_RATES, Counters, effective_tolerances, make_ida
+from ..steady.ida import CONSISTENT_RATES, Counters, effective_tolerances, guarded_residual, make_ida, stop_check
 from ..steady.krylov import banded_psolve
 
 __all__ = ["Stepper", "Sample", "POLICIES", "AUTO_WINDOW", "StepperFailure", "algebraic_rates"]
@@ -236,45 +236,28 @@ class Stepper:
         yp_obs = algebraic_rates(dae, y, yp, self.dt)
         guard = {"bad": None, "late": False}
         cnt = self.counters
-
-        def stopped():
-            if guard["bad"] is not None or guard["late"]:
-                return True
-            if time.perf_counter() > self.deadline:
-                guard["late"] = True
-            return guard["late"]
-
         if dae.hydro.jacobian == OPERATOR:
             nu = _with_tolerances(self.numerics, self.rtol)
             solver, guard, _ = make_ida(dae, nu, 1e6 * self.dt, max_steps=10**8, atol_abs=self.atol, counters=cnt,
                                         deadline=self.deadline)
         else:
+            stopped = stop_check(guard, self.deadline)
+
+            def off_chart(e, res):
+                if not (isinstance(e, ValueError) and _off_chart(e)):
+                    return False
+                # a Newton iterate outside the orientation's chart (free magnetic motion, e_z <= 0): a large
+                # finite residual fails IDA's convergence test, and IDA retries with a shorter step
+                cnt.off_chart = getattr(cnt, "off_chart", 0) + 1
+                res[:] = OFF_CHART_RESIDUAL
+                return True
+
             def resfn(t, yy, yyp, res):
                 cnt.nfev += 1
                 if stopped():
                     res[:] = 0.0
                     return
-                try:
-                    r = dae.residual(yy, yyp)
-                except ValueError as e:
-                    if _off_chart(e):
-                        # a Newton iterate outside the orientation's chart (free magnetic motion, e_z <= 0): a
-                        # large finite residual fails IDA's convergence test, and IDA retries with a shorter step
-                        cnt.off_chart = getattr(cnt, "off_chart", 0) + 1
-                        res[:] = OFF_CHART_RESIDUAL
-                        return
-                    guard["bad"] = f"residual raised ValueError: {e}"
-                    res[:] = 0.0
-                    return
-                except Exception as e:  # noqa: BLE001 - reported as the run's status
-                    guard["bad"] = f"residual raised {type(e).__name__}: {e}"
-                    res[:] = 0.0
-                    return
-                if not np.all(np.isfinite(r)):
-                    guard["bad"] = "residual not finite"
-                    res[:] = 0.0
-                    return
-                res[:] = r
+                guarded_residual(res, guard, lambda: dae.residual(yy, yyp), off_chart)
 
             rtol, _ = effective_tolerances(dae, _with_tolerances(self.numerics, self.rtol))
             atol = np.full(dae.n, max(self.atol, 0.0))

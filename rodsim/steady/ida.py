@@ -36,7 +36,8 @@ from . import krylov as _krylov
 from .newton import NewtonResult, newton_steady, succeeded
 from .relax import relaxation_time
 
-__all__ = ["linear_response_size", "shape_roundoff", "make_ida", "effective_tolerances", "relax", "Relaxation", "Counters", "shape_rate", "max_edge_turn"]
+__all__ = ["linear_response_size", "shape_roundoff", "make_ida", "effective_tolerances", "relax", "Relaxation", "Counters", "shape_rate", "max_edge_turn",
+           "stop_check", "guarded_residual"]
 
 ROUNDOFF_MARGIN = 100.0
 MAX_EDGE_TURN = math.radians(170.0)
@@ -180,33 +181,20 @@ def make_ida(dae, numerics, t_max: float, drive=None, max_steps: int | None = No
     guard = {"bad": None, "late": False}
     cnt = counters if counters is not None else Counters()
 
-    def stopped():
-        if guard["bad"] is not None or guard["late"]:
-            return True
-        if deadline is not None and time.perf_counter() > deadline:
-            guard["late"] = True
-        return guard["late"]
+    stopped = stop_check(guard, deadline)
+
+    def evaluate(t, yy, yyp):
+        if lag is not None:
+            with lag.active():
+                return dae.residual(yy, yyp, drive=1.0 if drive is None else drive(t))
+        return dae.residual(yy, yyp, drive=1.0 if drive is None else drive(t))
 
     def resfn(t, yy, yyp, res):
         cnt.nfev += 1
         if stopped():
             res[:] = 0.0
             return
-        try:
-            if lag is not None:
-                with lag.active():
-                    r = dae.residual(yy, yyp, drive=1.0 if drive is None else drive(t))
-            else:
-                r = dae.residual(yy, yyp, drive=1.0 if drive is None else drive(t))
-        except Exception as e:  # noqa: BLE001 - reported as the run's status
-            guard["bad"] = f"residual raised {type(e).__name__}: {e}"
-            res[:] = 0.0
-            return
-        if not np.all(np.isfinite(r)):
-            guard["bad"] = "residual not finite"
-            res[:] = 0.0
-            return
-        res[:] = r
+        guarded_residual(res, guard, lambda: evaluate(t, yy, yyp))
 
     def jacfn(t, yy, yyp, res, cj, JJ):
         cnt.njev += 1
@@ -253,6 +241,42 @@ def _gmres_operator(dae, guard, cnt, stopped, lag):
         cnt.krylov = _krylov.SolveStats()
     precond, jactimes = _krylov.ida_callbacks(dae, guard, cnt, stopped, _guarded_jacobian, cnt.krylov, lag)
     return dict(krylov_dim=_krylov.KRYLOV_DIM, precond=precond, jactimes=jactimes)
+
+
+def stop_check(guard: dict, deadline: float | None):
+    """``stopped()`` for IDA's callbacks: true once a callback failed (``guard["bad"]``) or, with a
+    ``deadline`` (a ``time.perf_counter()`` value), once it has passed (then ``guard["late"]``)."""
+
+    def stopped():
+        if guard["bad"] is not None or guard["late"]:
+            return True
+        if deadline is not None and time.perf_counter() > deadline:
+            guard["late"] = True
+        return guard["late"]
+
+    return stopped
+
+
+def guarded_residual(res, guard: dict, evaluate, recover=None) -> None:
+    """IDA's residual callback body: ``res[:] = evaluate()``, or zeros with the failure in ``guard["bad"]``
+    (an exception, or a value that is not finite; the run's status).
+
+    ``recover(e, res)``: called first with an exception; when it returns true it has filled ``res`` and
+    the exception is not a failure (the stepper's off-chart iterate).
+    """
+    try:
+        r = evaluate()
+    except Exception as e:  # noqa: BLE001 - reported as the run's status
+        if recover is not None and recover(e, res):
+            return
+        guard["bad"] = f"residual raised {type(e).__name__}: {e}"
+        res[:] = 0.0
+        return
+    if not np.all(np.isfinite(r)):
+        guard["bad"] = "residual not finite"
+        res[:] = 0.0
+        return
+    res[:] = r
 
 
 def _guarded_jacobian(dae, guard: dict, yy, yyp, cj):
