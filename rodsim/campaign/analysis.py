@@ -14,6 +14,7 @@ import numpy as np
 from ..status import STEADY
 
 __all__ = [
+    "finite_or_nan",
     "build_rows",
     "branch_records",
     "added_rows",
@@ -112,6 +113,15 @@ def rel_err(a, b):
 
 def _num(v):
     return math.nan if v is None else v
+
+
+def finite_or_nan(v) -> float:
+    """``float(v)``, or NaN when ``v`` is missing, not a number or not finite (a record's optional field)."""
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return math.nan
+    return x if math.isfinite(x) else math.nan
 
 
 def build_rows(campaign, records: dict) -> list[dict]:

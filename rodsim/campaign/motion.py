@@ -24,6 +24,7 @@ import numpy as np
 from ..atomic import atomic_write_png
 from ..status import STEADY
 from .analysis import alpha_star, rel_err
+from .analysis import finite_or_nan as _num
 
 __all__ = ["motion_rows", "motion_section", "MOTION_COLUMNS"]
 
@@ -46,14 +47,6 @@ MOTION_COLUMNS = {
     "th_orbit_radius_first_order": ("theory", "orbit_radius_first_order"),
     "th_wobble_re_first_order": ("theory", "wobble_re_first_order"),
 }
-
-
-def _num(v):
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return math.nan
-    return f if math.isfinite(f) else math.nan
 
 
 def _g(v, fmt=".4g"):

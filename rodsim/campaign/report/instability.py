@@ -16,22 +16,15 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 
+from ..analysis import finite_or_nan as _f
+from .markdown import fmt
 from .section import Section
 
 __all__ = ["section", "instability_rows"]
 
 
-def _f(v):
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return math.nan
-    return x if math.isfinite(x) else math.nan
-
-
-def _g(v, fmt=".4g"):
-    x = _f(v)
-    return "-" if not math.isfinite(x) else format(x, fmt)
+def _g(v, spec=".4g"):
+    return fmt(v, spec)
 
 
 def instability_rows(campaign, records: dict) -> list[dict]:
