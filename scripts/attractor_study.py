@@ -89,6 +89,17 @@ def critical_P(sw0, nu, lo, hi, bisect=12):
     return math.sqrt(a * b), pa
 
 
+def case_setup(case: str, alpha_deg=None, intervals_per_turn=None):
+    """The case's swimmer (``alpha_deg`` replacing its helix angle), its numerics with the intervals per turn
+    resolved, and those numerics at one level (the base level's nodes, no extrapolation)."""
+    sw0 = CASES[case]()
+    if alpha_deg is not None:
+        sw0 = dataclasses.replace(sw0, alpha_deg=alpha_deg)
+    nu = Numerics(intervals_per_turn=intervals_per_turn)
+    nu = dataclasses.replace(nu, intervals_per_turn=nu.per_turn(sw0))
+    return sw0, nu, dataclasses.replace(nu, nodes=nu.nodes_for(sw0), extrapolate=False)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", default="abf", choices=sorted(CASES))
@@ -99,12 +110,7 @@ def main():
     ap.add_argument("--wall", type=float, default=1800.0, help="budget per attractor, s")
     ap.add_argument("--fit", action="store_true", help="the squared amplitude against P - P_c")
     args = ap.parse_args()
-    sw0 = CASES[args.case]()
-    if args.alpha is not None:
-        sw0 = dataclasses.replace(sw0, alpha_deg=args.alpha)
-    nu = Numerics(intervals_per_turn=args.intervals_per_turn)
-    nu = dataclasses.replace(nu, intervals_per_turn=nu.per_turn(sw0))
-    nu1 = dataclasses.replace(nu, nodes=nu.nodes_for(sw0), extrapolate=False)
+    sw0, nu, nu1 = case_setup(args.case, args.alpha, args.intervals_per_turn)
     t0 = time.perf_counter()
     Pc, ph = critical_P(sw0, nu1, *P_RANGE[args.case])
     held = sw0.mode == "rotation"

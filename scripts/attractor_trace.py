@@ -11,7 +11,6 @@ mode at one level. Used for the held rotating helix at 1.5 P_c and abf axial at 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import os
 import time
@@ -21,9 +20,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from attractor_study import CASES, _at  # noqa: E402
+from attractor_study import _at, case_setup  # noqa: E402
 from rodsim.dynamics import find_attractor  # noqa: E402
-from rodsim.params import Numerics  # noqa: E402
 
 #: the continuation's path (P from far below up to the bracket; then fine steps to the target)
 PATH = {"rotation": (50.0, 5e3, 12, 24), "abf": (0.05, 5.0, 10, 12), "salmonella": (0.01, 0.5, 10, 12)}
@@ -39,12 +37,7 @@ def main():
     ap.add_argument("--rtol", type=float, default=1e-6)
     ap.add_argument("--every", type=int, default=20, help="print the first 16 cycles, then every this many")
     args = ap.parse_args()
-    sw0 = CASES[args.case]()
-    if args.alpha is not None:
-        sw0 = dataclasses.replace(sw0, alpha_deg=args.alpha)
-    nu = Numerics(intervals_per_turn=args.intervals_per_turn)
-    nu = dataclasses.replace(nu, intervals_per_turn=nu.per_turn(sw0))
-    nu1 = dataclasses.replace(nu, nodes=nu.nodes_for(sw0), extrapolate=False)
+    sw0, nu, nu1 = case_setup(args.case, args.alpha, args.intervals_per_turn)
     lo, mid, n1, n2 = PATH[args.case]
     prev = None
     for P in list(np.geomspace(lo, mid, n1)) + list(np.geomspace(mid, args.P, n2)):
