@@ -14,7 +14,6 @@ the rotation rate through the buckling.
 from __future__ import annotations
 
 import math
-from collections import defaultdict
 
 from ..analysis import finite_or_nan as _f
 from .markdown import fmt
