@@ -400,6 +400,20 @@ def _transient_frames(res) -> list[tuple[float, np.ndarray]]:
     return out
 
 
+def _write_series(out_dir: Path, sub: str, pvd: str, frames) -> list[Path]:
+    """``frames`` (``[(t, mesh)]``) as VTU files in ``out_dir/sub`` and their PVD time series ``out_dir/pvd``;
+    the paths written, the PVD last."""
+    sdir = out_dir / sub
+    sdir.mkdir(exist_ok=True)
+    written, entries = [], []
+    for k, (t, mesh) in enumerate(frames):
+        name = _FRAME_FMT.format(k)
+        written.append(_write_vtu(sdir / name, mesh))
+        entries.append((t, f"{sub}/{name}"))
+    written.append(_write_text(out_dir / pvd, _pvd_text(entries)))
+    return written
+
+
 def _pvd_text(entries: list[tuple[float, str]]) -> str:
     lines = [
         '<?xml version="1.0"?>',
@@ -563,39 +577,18 @@ def export_result(res, directory, amplify: float = 1.0, transient: bool = False)
         written.append(_write_vtu(out_dir / name, mesh))
 
     if transient:
-        frames = _transient_frames(res)
-        tdir = out_dir / TRANSIENT_DIR
-        tdir.mkdir(exist_ok=True)
-        entries = []
-        for k, (t, x) in enumerate(frames):
-            name = _FRAME_FMT.format(k)
-            mesh = _filament_mesh(res, "transient", x - x_ref, common, amp, time=t, level=0)
-            written.append(_write_vtu(tdir / name, mesh))
-            entries.append((t, f"{TRANSIENT_DIR}/{name}"))
-        written.append(_write_text(out_dir / PVD_FILE, _pvd_text(entries)))
+        meshes = ((t, _filament_mesh(res, "transient", x - x_ref, common, amp, time=t, level=0))
+                  for t, x in _transient_frames(res))  # built as written: one frame's mesh in memory at a time
+        written += _write_series(out_dir, TRANSIENT_DIR, PVD_FILE, meshes)
     if getattr(res, "motion", "axial") == "free" and res.velocity is not None:
         trajectories, frames = lab_frame_meshes(res, amp)
         for name, mesh in trajectories:
             written.append(_write_vtu(out_dir / name, mesh))
-        ldir = out_dir / LAB_DIR
-        ldir.mkdir(exist_ok=True)
-        entries = []
-        for k, (t, mesh) in enumerate(frames):
-            name = _FRAME_FMT.format(k)
-            written.append(_write_vtu(ldir / name, mesh))
-            entries.append((t, f"{LAB_DIR}/{name}"))
-        written.append(_write_text(out_dir / LAB_PVD, _pvd_text(entries)))
+        written += _write_series(out_dir, LAB_DIR, LAB_PVD, frames)
     if getattr(res, "attractor_frames", None) is not None:
         body, lab = periodic_meshes(res, amp)
-        for pvd, sub, frames in ((PERIODIC_PVD, PERIODIC_DIR, body), (PERIODIC_LAB_PVD, PERIODIC_LAB_DIR, lab)):
-            pdir = out_dir / sub
-            pdir.mkdir(exist_ok=True)
-            entries = []
-            for k, (t, mesh) in enumerate(frames):
-                name = _FRAME_FMT.format(k)
-                written.append(_write_vtu(pdir / name, mesh))
-                entries.append((t, f"{sub}/{name}"))
-            written.append(_write_text(out_dir / pvd, _pvd_text(entries)))
+        written += _write_series(out_dir, PERIODIC_DIR, PERIODIC_PVD, body)
+        written += _write_series(out_dir, PERIODIC_LAB_DIR, PERIODIC_LAB_PVD, lab)
     _replace_manifest(out_dir, written, earlier)
     return written
 
