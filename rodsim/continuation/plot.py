@@ -14,16 +14,21 @@ from ..status import LOST, SELF_CONTACT, UNSETTLED
 __all__ = ["write_png", "figure"]
 
 
-def write_png(sweep, path) -> Path:
-    """Write :func:`figure` of ``sweep`` as a PNG, atomically."""
+def _write_figure_png(draw, sweep, path) -> Path:
+    """Write ``draw(sweep, Figure)`` as a PNG, atomically."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     from matplotlib.figure import Figure
 
     buf = io.BytesIO()
-    figure(sweep, Figure).savefig(buf, format="png", dpi=110)
+    draw(sweep, Figure).savefig(buf, format="png", dpi=110)
     return atomic_write_bytes(Path(path), buf.getvalue())
+
+
+def write_png(sweep, path) -> Path:
+    """Write :func:`figure` of ``sweep`` as a PNG, atomically."""
+    return _write_figure_png(figure, sweep, path)
 
 
 def figure(sw, Figure):
@@ -104,14 +109,7 @@ def figure(sw, Figure):
 
 def write_bifurcation_png(sweep, path) -> Path:
     """Write :func:`bifurcation_figure` of ``sweep`` as a PNG, atomically."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    from matplotlib.figure import Figure
-
-    buf = io.BytesIO()
-    bifurcation_figure(sweep, Figure).savefig(buf, format="png", dpi=110)
-    return atomic_write_bytes(Path(path), buf.getvalue())
+    return _write_figure_png(bifurcation_figure, sweep, path)
 
 
 def bifurcation_figure(sw, Figure):
