@@ -54,7 +54,7 @@ from .rod.layout import layout
 from .rod.reference import make_reference
 from .scales import Scales
 
-__all__ = ["SwimmerDAE", "State", "Reported"]
+__all__ = ["SwimmerDAE", "State", "Reported", "View"]
 
 
 class State(NamedTuple):
@@ -81,6 +81,15 @@ class Reported(NamedTuple):
     x: np.ndarray  # the points (:meth:`SwimmerDAE.points`)
     dr: np.ndarray  # their displacements from the reference (:meth:`SwimmerDAE.point_displacements_of`)
     x_ref: np.ndarray  # the reference helix's points
+
+
+class View(NamedTuple):
+    """A steady state as the stages after the solve read it (:meth:`SwimmerDAE.view`), non-dimensional: asked
+    of the DAE once and passed to them as data."""
+
+    state: State  # :meth:`SwimmerDAE.unpack` at zero rates
+    reported: Reported  # its reported points (the fields stage)
+    rates: tuple | None = None  # ``(rotation_rate, wobble_rate)`` (the stability stage's shifts), when asked
 
 
 class SwimmerDAE:
@@ -114,6 +123,12 @@ class SwimmerDAE:
     def reported(self, st: State) -> Reported:
         """The reported points of the state ``st`` (:meth:`unpack`): positions, displacements, reference."""
         return Reported(self.points(st.X), self.point_displacements_of(st.dX), self.points(self.ref.x))
+
+    def view(self, y, rates: bool = True) -> View:
+        """The :class:`View` of the state ``y``: its unpacked state and reported points and, ``rates``, its
+        :meth:`rotation_rate` and :meth:`wobble_rate` (magnetic free: a resistance of the current shape)."""
+        st = self.unpack(y)
+        return View(st, self.reported(st), (self.rotation_rate(y), self.wobble_rate(y)) if rates else None)
 
     def nodes_from_points(self, P):
         """Rod nodes ``(N, 3)`` from reported points ``P`` (inverse of :meth:`points`; ghost 0 from the reference)."""
@@ -630,19 +645,18 @@ class SwimmerDAE:
 
         The orientation ``x, y`` (magnetic free) is the rigid steady one, not scaled:
         starting from ``e = e_z`` instead would excite the slowly decaying wobble
-        with the rigid tilt (docs/free_motion.md).
+        with the rigid tilt (docs/free_motion.md). The reference shape and zero twist with that kinematic
+        block (:meth:`pack_state`).
         """
-        y = np.zeros(self.n)
         if not self.free:
             U0, w0 = self.rigid_kinematics()
-            y[self.iU], y[self.iW] = U0 * scale, w0 * scale
-            return y
-        kin = self.rigid_free()["kin"].copy()
-        kin[:6] *= scale
-        if self.irel is not None:
-            kin[6] *= scale
-        y[self.kin_idx] = kin
-        return y
+            kin = np.array([U0 * scale, w0 * scale])
+        else:
+            kin = self.rigid_free()["kin"].copy()
+            kin[:6] *= scale
+            if self.irel is not None:
+                kin[6] *= scale
+        return self.pack_state(self.ref.x, np.zeros(self.N - 1), kin)
 
     def rotation_rate(self, y) -> float:
         """``|Omega . n|``, the rotation rate about the rotation axis (axial: ``|omega|``), non-dimensional."""

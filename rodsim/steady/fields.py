@@ -42,23 +42,24 @@ def screw(V, Omega, n) -> dict:
                 wobble_angle_deg=math.degrees(math.atan2(math.hypot(n[0], n[1]), n[2])))
 
 
-def steady_fields(dae, y) -> dict:
+def steady_fields(dae, y, view=None) -> dict:
     """The SI fields of a :class:`rodsim.result.Result` at state ``y``: kinematics, shape, internal loads, torque.
 
     Free motion adds nothing to the shape fields (body frame, as in axial motion);
     the kinematics are ``U = U_mean``, ``omega = Omega . n`` (:func:`screw`) with the
     vectors ``velocity``, ``angular_velocity``, ``rotation_axis`` and the rigid
-    reference's ``wobble_angle_deg0``, ``orbit_radius0`` (same discretisation).
+    reference's ``wobble_angle_deg0``, ``orbit_radius0`` (same discretisation). ``view``: the
+    :class:`~rodsim.swimmer.View` of ``y`` when the caller has it (its state and reported points).
     """
     sw = dae.swimmer
     sc = dae.scales
-    st = dae.unpack(y)
+    st = dae.unpack(y) if view is None else view.state
     Xr, th, U, w = st.X, st.th, st.U, st.w
     sc_now = screw(st.V, st.Omega, st.n)
     Fr, T, Ft, Tt = dae.hydro.loads(Xr, np.zeros_like(Xr), np.zeros(dae.N - 1), st.V, st.Omega)
     Fz, Tz = Ft[2], Tt[2]
     # reported points: the clamp point s = 0 (no load of its own) and nodes 1..
-    rp = dae.reported(st)
+    rp = dae.reported(st) if view is None else view.reported
     X = rp.x
     Fint, Mint = internal_loads(X, np.vstack([np.zeros(3), Fr[1:]]), T, np.diff(Xr, axis=0))
     if sw.mode == "motor" and dae.free:

@@ -226,8 +226,12 @@ def level(built: Built, start: Start, numerics, deadline: float) -> Level:
     """The level from its build and start: polish -> stability -> fields (see the module docstring)."""
     dae = built.dae
     pol = polish(built, start, numerics, deadline)
-    ver = verdict(dae, pol.y, numerics, deadline, pol.status, pol.message, pol.operator)
-    fields = steady_fields(dae, pol.y)
+    # the state read once and passed on as data: its rates only when the stability check will read them (the
+    # wobble rate of magnetic free motion costs a resistance of the current shape)
+    checked = pol.status == STEADY and numerics.check_stability and time.perf_counter() <= deadline
+    view = dae.view(pol.y, rates=checked)
+    ver = verdict(dae, pol.y, numerics, deadline, pol.status, pol.message, pol.operator, view.rates)
+    fields = steady_fields(dae, pol.y, view)
     resistance = rigid_resistance(dae)
     return Level(dae, pol.y, ver.status, ver.message, pol.path, built.U0, built.omega0,
                  time.perf_counter() - built.t0, pol.iterations, pol.newton, ver.stability, fields, pol.fallback,

@@ -393,7 +393,7 @@ def _verdict(cands) -> str:
 _GROWTH_RATE = growth_rate  # the search itself (a patched module attribute takes the generic path)
 
 
-def assess(dae, y, *, dense_max: int = DENSE_MAX, growth=None, operator=None) -> Stability:
+def assess(dae, y, *, dense_max: int = DENSE_MAX, growth=None, operator=None, rates=None) -> Stability:
     """The stability verdict of the steady state ``y`` (SI rates); never raises.
 
     Sparse shift-invert first; when it finds nothing (ARPACK failed for every
@@ -403,16 +403,18 @@ def assess(dae, y, *, dense_max: int = DENSE_MAX, growth=None, operator=None) ->
     can be injected in tests). The rightmost eigenvalue (and in magnetic free
     motion the wobble pair's, refined from the shift ``i lambda0``) is judged
     against its error bound by the rule of the module docstring. ``operator``: a nonlocal
-    model's exact Jacobian operator near ``y`` (:func:`pencil`).
+    model's exact Jacobian operator near ``y`` (:func:`pencil`). ``rates``: ``(omega, lambda0)`` of ``y``
+    (:meth:`~rodsim.swimmer.SwimmerDAE.view`) when the caller has them, else asked of the DAE here.
     """
     growth = growth_rate if growth is None else growth
     t0 = time.perf_counter()
     rate = dae.scales.rate
-    lam, method, why, ritz, AB, rates = None, "sparse", "", None, None, None
+    lam, method, why, ritz, AB = None, "sparse", "", None, None
     try:
         if growth is _GROWTH_RATE:  # every Ritz value: a spurious rightmost one is replaced below
-            # the DAE asked once for the rates: the shifts and the wobble pair's search below
-            rates = (dae.rotation_rate(y), dae.wobble_rate(y))
+            # the rates once: the shifts and the wobble pair's search below
+            if rates is None:
+                rates = (dae.rotation_rate(y), dae.wobble_rate(y))
             AB = pencil(dae, y, operator)
             ritz = _candidates(dae, y, *AB, 0, 6, rates)
             ritz = ritz if len(ritz) else None
@@ -501,19 +503,19 @@ class Verdict:
         return self.status == STEADY
 
 
-def verdict(dae, y, numerics, deadline: float, status: str, before: str, operator=None) -> Verdict:
+def verdict(dae, y, numerics, deadline: float, status: str, before: str, operator=None, rates=None) -> Verdict:
     """The stability stage: a steady state (``status``, ``before`` its message) checked by :func:`assess`.
 
     Not checked when the state is not steady or ``numerics.check_stability`` is off; past
     ``deadline`` the state is ``not_steady`` (the check was not made); an unstable, undecided or
     neutral state is ``not_steady`` with the reason. ``operator``: a nonlocal model's exact
-    Jacobian operator near ``y`` (:func:`pencil`).
+    Jacobian operator near ``y`` (:func:`pencil`); ``rates``: ``(omega, lambda0)`` of ``y`` (:func:`assess`).
     """
     if status != STEADY or not numerics.check_stability:
         return Verdict(status, before)
     if time.perf_counter() > deadline:
         return Verdict(NOT_STEADY, message("late_stability", wall_time_max=numerics.wall_time_max))
-    st = assess(dae, y) if operator is None else assess(dae, y, operator=operator)
+    st = assess(dae, y, rates=rates) if operator is None else assess(dae, y, operator=operator, rates=rates)
     if st.verdict == UNSTABLE:
         return Verdict(NOT_STEADY, message("unstable", growth_rate=st.growth_rate,
                                            growth_frequency=st.growth_frequency, before=before), st.to_dict())
