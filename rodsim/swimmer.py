@@ -84,9 +84,7 @@ class Reported(NamedTuple):
 
 
 class View(NamedTuple):
-    """A steady state as the stages after the solve read it (:meth:`SwimmerDAE.view`), non-dimensional: asked
-    of the DAE once and passed to them as data."""
-
+    """A steady state as the stages after the solve read it, once (:meth:`SwimmerDAE.view`), non-dimensional."""
     state: State  # :meth:`SwimmerDAE.unpack` at zero rates
     reported: Reported  # its reported points (the fields stage)
     rates: tuple | None = None  # ``(rotation_rate, wobble_rate)`` (the stability stage's shifts), when asked
@@ -125,8 +123,7 @@ class SwimmerDAE:
         return Reported(self.points(st.X), self.point_displacements_of(st.dX), self.points(self.ref.x))
 
     def view(self, y, rates: bool = True) -> View:
-        """The :class:`View` of the state ``y``: its unpacked state and reported points and, ``rates``, its
-        :meth:`rotation_rate` and :meth:`wobble_rate` (magnetic free: a resistance of the current shape)."""
+        """The :class:`View` of ``y``; ``rates``: with its :meth:`rotation_rate` and :meth:`wobble_rate`."""
         st = self.unpack(y)
         return View(st, self.reported(st), (self.rotation_rate(y), self.wobble_rate(y)) if rates else None)
 
@@ -645,8 +642,7 @@ class SwimmerDAE:
 
         The orientation ``x, y`` (magnetic free) is the rigid steady one, not scaled:
         starting from ``e = e_z`` instead would excite the slowly decaying wobble
-        with the rigid tilt (docs/free_motion.md). The reference shape and zero twist with that kinematic
-        block (:meth:`pack_state`).
+        with the rigid tilt (docs/free_motion.md).
         """
         if not self.free:
             U0, w0 = self.rigid_kinematics()

@@ -33,7 +33,8 @@ import numpy as np
 
 from .. import deadline as _deadline
 from ..status import ATTRACTORS, PERIODIC, SELF_CONTACT, STEADY, UNSETTLED, message
-from ..steady.extrapolate import combine, interpolate_state
+from ..steady.extrapolate import combine
+from ..steady.start import interpolate_state
 from ..steady.newton import newton_steady
 from .mode import start_state, unstable_mode
 from .trajectory import SAMPLES_PER_PERIOD, START_FRACTION, follow

@@ -37,7 +37,7 @@ With two levels ``R = q1 + (q1 - q0)/3`` and ``E = |R - q1|`` (no observed order
 Shapes are compared at the base level's reported arclengths, the finer levels
 interpolated there by local 6-point Lagrange polynomials (:func:`lagrange_at`, error
 ``O(h^6)``, below the extrapolation's ``O(h^4)``). Refined levels start Newton from
-the coarser steady state interpolated by cubic splines (:func:`interpolate_state`).
+the coarser steady state interpolated by cubic splines (:func:`rodsim.steady.start.interpolate_state`).
 """
 
 from __future__ import annotations
@@ -46,9 +46,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
-__all__ = ["combine", "combine_tail", "h4_share", "lagrange_at", "interpolate_state", "ladder", "Ladder", "RATIO",
+__all__ = ["combine", "combine_tail", "h4_share", "lagrange_at", "ladder", "Ladder", "RATIO",
            "ORDER", "ORDER_BAND", "H4_SHARE_MAX", "EXTRAPOLATED_ORDER", "TAIL_RATIO_MAX"]
 
 RATIO = 2  # h_{k+1} = h_k / 2
@@ -76,19 +75,6 @@ def lagrange_at(s_src, v_src, s_out, npts: int = 6):
             if m != j:
                 w[:, j] *= (s_out - S[:, m]) / (S[:, j] - S[:, m])
     return np.einsum("kj,kj...->k...", w, v_src[idx])
-
-
-def interpolate_state(coarse, yc, fine) -> np.ndarray:
-    """Fine-grid unknowns from a coarse steady state: cubic splines in arclength (rod nodes, edge midpoints)."""
-    st = coarse.unpack(yc)
-    sn_c = (np.arange(coarse.N) - 0.5) * coarse.h
-    se_c = np.arange(coarse.N - 1) * coarse.h
-    sn_f = (np.arange(fine.N) - 0.5) * fine.h
-    se_f = np.arange(fine.N - 1) * fine.h
-    dX = CubicSpline(sn_c, st.dX, axis=0)(sn_f)
-    th = CubicSpline(se_c, st.th)(se_f)
-    # the kinematic block is non-dimensional in units that do not depend on the resolution
-    return fine.pack_state(fine.ref.x + dX, th, yc[coarse.kin_idx])
 
 
 def h4_share(rho: float) -> float:

@@ -14,7 +14,9 @@ outcomes before it as data:
   cross-check of ``U``; from a Newton start, the level's solve, with continuation in the drive at
   this resolution when Newton from the interpolated coarser level fails);
 * :func:`rodsim.steady.stability.verdict` -> :class:`~rodsim.steady.stability.Verdict`;
-* :func:`rodsim.steady.fields.steady_fields` (SI fields) and the rigid resistance
+* :func:`rodsim.steady.fields.steady_fields` (SI fields) and the rigid resistance; the polished state is
+  read once (:meth:`rodsim.swimmer.SwimmerDAE.view`) and passed to the verdict (its rates) and the fields
+  as data
   (:func:`rodsim.hydro.resistance.rigid_resistance`);
 * stretching (:func:`rodsim.steady.stretching.stretching`) -> :class:`Level`: a steady level's
   inextensible limit ``EA -> infinity`` (:mod:`rodsim.steady.inextensible`, issue 24) beside its physical

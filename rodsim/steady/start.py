@@ -3,7 +3,7 @@
 :func:`relax_from_rigid` steps the DAE with IDA from the rigid helix (:func:`rodsim.steady.ida.relax`)
 and, when time stepping ends without a steady state, runs the fallback
 (:func:`rodsim.steady.fallback.continuation`, issue 17); :func:`start_at` starts from a given state, the
-interpolated coarser level (:func:`rodsim.steady.extrapolate.interpolate_state`) or the rigid helix,
+interpolated coarser level (:func:`interpolate_state`) or the rigid helix,
 without time stepping. Both read the build stage's outcome (:class:`rodsim.steady.build.Built`) as data.
 """
 
@@ -14,16 +14,16 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from .. import deadline as _deadline
 from ..status import PATH_CONTINUATION, PATH_IDA, PATH_NEWTON, STEADY, message
 from .build import Built, rigid_state
-from .extrapolate import interpolate_state
 from .fallback import continuation
 from .ida import Relaxation, relax
 from .newton import NewtonResult
 
-__all__ = ["Start", "relax_from_rigid", "start_at", "FALLBACK_WALL_SHARE"]
+__all__ = ["Start", "relax_from_rigid", "start_at", "interpolate_state", "FALLBACK_WALL_SHARE"]
 
 #: share of the time left reserved for the fallback: time stepping stops at the rest
 FALLBACK_WALL_SHARE = 0.25
@@ -105,3 +105,16 @@ def start_at(built: Built, y_start=None, coarse=None) -> Start:
     if coarse is not None:
         return Start(interpolate_state(coarse.dae, coarse.y, dae), STEADY, "", PATH_NEWTON, refinable=True)
     return Start(rigid_state(built), STEADY, "", PATH_NEWTON)
+
+
+def interpolate_state(coarse, yc, fine) -> np.ndarray:
+    """Fine-grid unknowns from a coarse steady state: cubic splines in arclength (rod nodes, edge midpoints)."""
+    st = coarse.unpack(yc)
+    sn_c = (np.arange(coarse.N) - 0.5) * coarse.h
+    se_c = np.arange(coarse.N - 1) * coarse.h
+    sn_f = (np.arange(fine.N) - 0.5) * fine.h
+    se_f = np.arange(fine.N - 1) * fine.h
+    dX = CubicSpline(sn_c, st.dX, axis=0)(sn_f)
+    th = CubicSpline(se_c, st.th)(se_f)
+    # the kinematic block is non-dimensional in units that do not depend on the resolution
+    return fine.pack_state(fine.ref.x + dX, th, yc[coarse.kin_idx])
