@@ -35,18 +35,15 @@ import dataclasses
 
 import numpy as np
 
-from ..hydro.base import SPARSE
 from ..rod import energy as rod_energy
 from ..status import message
-from . import krylov as _krylov
+from .krylov import LOCAL_BOUND, jacobian_solver, local_bound_solver  # noqa: F401 - the linear solves at the steady state
 
 __all__ = ["stretch_force", "jacobian_solver", "local_bound_solver", "tangent_limit", "tangent_error",
            "newton_correction", "CHECK_FACTOR", "LOCAL_BOUND"]
 
 #: :func:`tangent_error` solves the steady state at this multiple of ``EA``
 CHECK_FACTOR = 10.0
-#: relative GMRES residual of the nonlocal models' linear solves (as Newton-Krylov's, rodsim.steady.newton)
-LINEAR_RTOL = 1e-8
 
 
 def stretch_force(dae, y) -> np.ndarray:
@@ -58,44 +55,6 @@ def stretch_force(dae, y) -> np.ndarray:
     out = np.zeros(dae.n)
     out[dae.pos_idx] = -g[: 3 * N].reshape(N, 3)[2:]
     return out
-
-
-def jacobian_solver(dae, y, operator=None):
-    """``b -> J^{-1} b`` with ``J = dF/dy`` at the steady state ``y`` (``yp = 0``), or ``None`` when singular.
-
-    A model with ``jacobian = SPARSE`` (local drag): the exact bordered-banded LU
-    (:func:`rodsim.steady.krylov.local_preconditioner`). ``jacobian = OPERATOR`` (nonlocal drag):
-    GMRES on the exact operator (``operator``, e.g. Newton's last, or formed here)
-    preconditioned by that LU of the local Jacobian, to :data:`LINEAR_RTOL`.
-    """
-    zero = np.zeros_like(y)
-    pre = _krylov.local_preconditioner(dae, y, zero)
-    if pre is None:
-        return None
-    if dae.hydro.jacobian == SPARSE:  # the local Jacobian is the exact one
-        return pre
-    op = operator if operator is not None else dae.jacobian_operator(y, zero)
-    sc = _krylov.unknown_scales(dae, y)
-
-    def solve(b):
-        x, _ = _krylov.solve(op.matvec, b, pre, LINEAR_RTOL, maxiter=4, scale=sc)
-        return x
-
-    return solve
-
-
-#: the eigenvalues of the local-preconditioned nonlocal Jacobian lie in [0.42, 1.04] (docs/hydrodynamics.md, abf
-#: and Salmonella, 50-386 nodes): ``|J^{-1} r| <= |P^{-1} r| / 0.42``
-LOCAL_BOUND = 2.5
-
-
-def local_bound_solver(dae, y):
-    """``b -> LOCAL_BOUND P^{-1} b`` with ``P`` the local Jacobian's LU: a bound of ``J^{-1} b`` for a nonlocal model
-    (the size of the error budget's Newton correction without a Krylov solve), or ``None`` when singular."""
-    pre = _krylov.local_preconditioner(dae, y, np.zeros_like(y))
-    if pre is None:
-        return None
-    return lambda b: LOCAL_BOUND * pre(b)
 
 
 def tangent_limit(dae, y, solver) -> np.ndarray:

@@ -19,7 +19,9 @@ handful of iterations (measured in docs/hydrodynamics.md).
 Used by :func:`rodsim.steady.ida.make_ida` (IDA's GMRES: :func:`ida_callbacks`), by
 :func:`rodsim.steady.newton.newton_steady` (Newton-Krylov), by
 :func:`rodsim.steady.ida.relax` (:func:`consistent_rates`) and by the stability check (the
-dense pencil, :mod:`rodsim.steady.stability`).
+dense pencil, :mod:`rodsim.steady.stability`). :func:`jacobian_solver` is the linear solve with ``J`` at a
+steady state for either kind of Jacobian (the exact banded LU, or GMRES preconditioned by it): the
+stretching stage's (:mod:`rodsim.steady.inextensible`, :mod:`rodsim.steady.stretching`).
 """
 
 from __future__ import annotations
@@ -29,12 +31,19 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, gmres, splu
 
 from .. import deadline as _deadline
+from ..hydro.base import SPARSE
 
-__all__ = ["KRYLOV_DIM", "local_preconditioner", "solve", "consistent_rates", "ida_callbacks",
+__all__ = ["KRYLOV_DIM", "local_preconditioner", "jacobian_solver", "local_bound_solver", "LOCAL_BOUND", "JACOBIAN_RTOL",
+           "solve", "consistent_rates", "ida_callbacks",
            "SolveStats", "Lag", "LAG_TOL", "banded_psolve"]
 
 #: IDA's Krylov dimension for a nonlocal model (SPGMR without restarts: its iteration limit)
 KRYLOV_DIM = 40
+
+
+#: relative GMRES residual of :func:`jacobian_solver` under a nonlocal model (Newton-Krylov's is
+#: :data:`rodsim.steady.newton.LINEAR_RTOL`)
+JACOBIAN_RTOL = 1e-8
 
 
 #: IDA with a lagged mobility (:class:`Lag`): refreshed when the shape has moved by more than this
@@ -131,6 +140,44 @@ def local_preconditioner(dae, y, yp, cj: float = 0.0):
     if not bb.factor(Jy + cj * Jyp):
         return None
     return bb.solve
+
+
+def jacobian_solver(dae, y, operator=None):
+    """``b -> J^{-1} b`` with ``J = dF/dy`` at the steady state ``y`` (``yp = 0``), or ``None`` when singular.
+
+    A model with ``jacobian = SPARSE`` (local drag): the exact bordered-banded LU
+    (:func:`local_preconditioner`). ``jacobian = OPERATOR`` (nonlocal drag):
+    GMRES on the exact operator (``operator``, e.g. Newton's last, or formed here)
+    preconditioned by that LU of the local Jacobian, to :data:`JACOBIAN_RTOL`.
+    """
+    zero = np.zeros_like(y)
+    pre = local_preconditioner(dae, y, zero)
+    if pre is None:
+        return None
+    if dae.hydro.jacobian == SPARSE:  # the local Jacobian is the exact one
+        return pre
+    op = operator if operator is not None else dae.jacobian_operator(y, zero)
+    sc = unknown_scales(dae, y)
+
+    def solve_J(b):
+        x, _ = solve(op.matvec, b, pre, JACOBIAN_RTOL, maxiter=4, scale=sc)
+        return x
+
+    return solve_J
+
+
+#: the eigenvalues of the local-preconditioned nonlocal Jacobian lie in [0.42, 1.04] (docs/hydrodynamics.md, abf
+#: and Salmonella, 50-386 nodes): ``|J^{-1} r| <= |P^{-1} r| / 0.42``
+LOCAL_BOUND = 2.5
+
+
+def local_bound_solver(dae, y):
+    """``b -> LOCAL_BOUND P^{-1} b`` with ``P`` the local Jacobian's LU: a bound of ``J^{-1} b`` for a nonlocal model
+    (the size of the error budget's Newton correction without a Krylov solve), or ``None`` when singular."""
+    pre = local_preconditioner(dae, y, np.zeros_like(y))
+    if pre is None:
+        return None
+    return lambda b: LOCAL_BOUND * pre(b)
 
 
 def unknown_scales(dae, y) -> np.ndarray:

@@ -12,6 +12,7 @@ from ..hydro.base import OPERATOR
 from ..status import message
 from . import inextensible as inx
 from .fields import kinematic_fields, steady_fields
+from .krylov import jacobian_solver, local_bound_solver
 from .level import Level, quantities
 
 __all__ = ["stretching"]
@@ -31,16 +32,16 @@ def stretching(lv: Level, numerics, check: bool) -> Level:
     assembly and an LU) gets the loads only for the reported fields (the limit when it is the model);
     its terms take the kinematics and the shape (:func:`~rodsim.steady.fields.kinematic_fields`), and
     the Newton update's size is bounded by the local preconditioner
-    (:func:`~rodsim.steady.inextensible.local_bound_solver`) instead of a Krylov solve.
+    (:func:`~rodsim.steady.krylov.local_bound_solver`) instead of a Krylov solve.
     """
     dae, y = lv.dae, lv.y
-    solver = inx.jacobian_solver(dae, y, lv.operator)
+    solver = jacobian_solver(dae, y, lv.operator)
     if solver is None:
         return dataclasses.replace(lv, stretch_message=message("stretching_singular"))
     y_inf = inx.tangent_limit(dae, y, solver)
     inext = dae.swimmer.stretching == "inextensible"
     dense = dae.hydro.jacobian == OPERATOR
-    bound = inx.local_bound_solver(dae, y) if dense else None
+    bound = local_bound_solver(dae, y) if dense else None
     d = inx.newton_correction(dae, y, bound if bound is not None else solver)
 
     # the fields of a nearby shape: its kinematics on the level's loads (nonlocal drag), else all of them
