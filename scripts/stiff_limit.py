@@ -2,7 +2,7 @@
 
 Prints, for a preset with P lowered (by the bending stiffness, the drive kept, or
 by the drive), the status and path of each run, the relative round-off of the
-deformation ``eps/(P h max|q_lin|)`` (:func:`rodsim.steady.ida.shape_roundoff`),
+deformation ``eps/(P h max|q_lin|)`` (:func:`rodsim.steady.relax.shape_roundoff`),
 ``delta_U / (P U0)`` and ``delta_z(L) / (P L)`` with their error estimates, and
 their ratios to the exact first order of the theory (``*_first_order``), which
 is exact as ``P -> 0``. The table of docs/stiff_limit.md::
@@ -26,7 +26,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from rodsim import Numerics, run  # noqa: E402
 from rodsim.config import apply_settings, build_case  # noqa: E402
 from rodsim.solve import _resolved  # noqa: E402
-from rodsim.steady.ida import shape_roundoff  # noqa: E402
+from rodsim.steady.relax import shape_roundoff  # noqa: E402
 from rodsim.swimmer import SwimmerDAE  # noqa: E402
 
 

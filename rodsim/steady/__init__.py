@@ -16,7 +16,8 @@ its ``MESSAGES``, ``success``). The pieces:
 * :mod:`.fields` - the fields stage: a steady state's SI fields;
 * :mod:`.fallback`, :mod:`.drive` - Newton with continuation in the drive, the drive in physical units;
 * :mod:`.extrapolate` - Richardson extrapolation over the levels;
-* :mod:`.relax` - the slowest relaxation time (:func:`relaxation_time`).
+* :mod:`.relax` - the slowest relaxation time (:func:`relaxation_time`), the linear response at the rigid
+  helix and the deformation's round-off (:func:`~.relax.shape_roundoff`).
 
 :func:`rodsim.solve.run` (one case from the rigid helix), :func:`rodsim.continuation.sweep_torque`
 (steady states along the drive) and a time-dependent driver are built from these. The linear algebra

@@ -5,7 +5,7 @@ Per quantity of ``error_estimate`` the terms are
 * ``discretisation`` - the levels' Richardson estimate (:func:`rodsim.steady.extrapolate.combine`,
   or the geometric-tail bound of a model whose error expansion is irregular);
 * ``roundoff`` - the deformation's round-off, from the base level's relative round-off ``r``
-  (:func:`rodsim.steady.ida.shape_roundoff`): :data:`ROUNDOFF_SHAPE_ERROR` ``r |q|`` for the shape,
+  (:func:`rodsim.steady.relax.shape_roundoff`): :data:`ROUNDOFF_SHAPE_ERROR` ``r |q|`` for the shape,
   :data:`ROUNDOFF_KINEMATIC_ERROR` ``r |delta q|`` for the speed and rate (docs/stiff_limit.md);
 * ``time_tolerance`` - the steady equations' remaining error: the change under one more Newton
   update at each level (:func:`rodsim.steady.level.stretching`), carried to the combined value;

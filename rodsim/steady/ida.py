@@ -34,7 +34,7 @@ from ..hydro.base import OPERATOR, SPARSE
 from ..status import DIVERGED, NOT_STEADY, SOLVER_FAILED, STEADY, message
 from . import krylov as _krylov
 from .newton import NewtonResult, newton_steady, succeeded
-from .relax import relaxation_time
+from .relax import linear_response_size, relaxation_time, shape_roundoff  # noqa: F401 - shape_roundoff: kept importable here
 
 __all__ = ["linear_response_size", "shape_roundoff", "make_ida", "effective_tolerances", "relax", "Relaxation", "Counters", "shape_rate", "max_edge_turn",
            "stop_check", "guarded_residual"]
@@ -113,42 +113,6 @@ def deformation_atol(dae, numerics, y_rigid) -> float:
     if not (math.isfinite(q) and q > 0.0):  # singular or no response: keep the requested tolerance
         return atol
     return min(atol, max(ATOL_FRACTION * q, floor))
-
-
-def linear_response_size(dae, y_rigid) -> float:
-    """``max|q_lin|``: the shape part of one Newton step on ``F(y, 0) = 0`` from the rigid helix (scaled units).
-
-    The linear response to the drive, within ``O(P)`` relative of the steady
-    deformation (2% at the presets); NaN where the Jacobian is singular.
-    """
-    from scipy.sparse.linalg import splu
-
-    zero = np.zeros(dae.n)
-    try:
-        Jy, _ = dae.jacobian_data(y_rigid, zero)
-        d = splu(dae.matrix(Jy).tocsc()).solve(-dae.residual(y_rigid, zero))
-    except (RuntimeError, ValueError):
-        return math.nan
-    return float(np.max(np.abs(d[dae.pos_idx])))
-
-
-def shape_roundoff(dae, y_rigid) -> float:
-    """Relative round-off of the steady deformation: ``eps_mach / (P h max|q_lin|)``.
-
-    The unknowns carry the shape in units of ``P L`` on top of the rigid helix,
-    and the curvatures difference them over ``h``: a deformation of relative size
-    ``P max|q|`` is resolved to about this fraction (the stalled Newton updates
-    sit at 1-7 ``eps_mach / P``, :mod:`rodsim.steady.newton`). Measured
-    (docs/stiff_limit.md): the shape's error is about ``0.03`` times this and
-    ``delta_U``'s grows faster, 0.3% at 0.012 and 13% at 0.12 (abf).
-    Infinite when the linear response is zero, NaN when it is not defined.
-    """
-    q = linear_response_size(dae, y_rigid)
-    if not math.isfinite(q):
-        return math.nan
-    if q == 0.0:
-        return math.inf
-    return float(np.finfo(float).eps / (dae.eps * dae.h * q))
 
 
 def make_ida(dae, numerics, t_max: float, drive=None, max_steps: int | None = None,

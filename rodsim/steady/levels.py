@@ -17,14 +17,14 @@ from ..params import Numerics, Swimmer
 from ..plan import Plan, make_plan
 from ..status import PATH_COARSE_TRANSIENT, STEADY, message
 from .build import build
-from .ida import shape_roundoff
 from .level import level, roundoff_level
+from .relax import shape_roundoff
 from .start import relax_from_rigid, start_at
 from .stretching import stretching
 
 __all__ = ["steady_levels", "ROUNDOFF_LIMIT"]
 
-#: above this relative round-off of the deformation (:func:`rodsim.steady.ida.shape_roundoff`, base
+#: above this relative round-off of the deformation (:func:`rodsim.steady.relax.shape_roundoff`, base
 #: level) nothing is computed: the shape is the rigid helix to within round-off (docs/stiff_limit.md)
 ROUNDOFF_LIMIT = 0.1
 
