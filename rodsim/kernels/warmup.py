@@ -31,6 +31,7 @@ def prepare() -> float:
     t0 = time.perf_counter()
     _DONE["ok"] = True
     d = SwimmerDAE(preset("abf"), Numerics(nodes=12))
-    y = d.initial_state()  # the residual's kernels (the rigid kinematics are the residual's kinematic rows)
-    d.jacobian_data(y, np.zeros(d.n))
+    y, yp = d.initial_state(), np.zeros(d.n)
+    d.residual(y, yp)
+    d.jacobian_data(y, yp)
     return time.perf_counter() - t0
