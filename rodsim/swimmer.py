@@ -624,10 +624,13 @@ class SwimmerDAE:
         if self.free:
             rg = self.rigid_free()
             return float(rg["V"] @ rg["n"]), float(rg["Omega"] @ rg["n"])
-        zero, zt, kin = np.zeros(self.n), np.zeros(self.N - 1), [self.iU, self.iW]
+        X = self.ref.x
+        Z = np.zeros_like(X)
+        zt = np.zeros(self.N - 1)
 
-        def rows(U, w):  # the residual's kinematic rows, the reference shape moving rigidly at (U, omega)
-            return self.residual(self.pack_state(self.ref.x, zt, np.array([U, w])), zero)[kin]
+        def rows(U, w):
+            _, _, Ft, Tt = self.hydro.loads(X, Z, zt, (0.0, 0.0, U), (0.0, 0.0, w))
+            return np.array(self.balances(Ft[2], Tt[2], U, w))
 
         r0 = rows(0.0, 0.0)
         A = np.column_stack([rows(1.0, 0.0) - r0, rows(0.0, 1.0) - r0])
