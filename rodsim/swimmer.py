@@ -54,7 +54,7 @@ from .rod.layout import layout
 from .rod.reference import make_reference
 from .scales import Scales
 
-__all__ = ["SwimmerDAE", "State", "Reported", "View"]
+__all__ = ["SwimmerDAE", "State", "Reported"]
 
 
 class State(NamedTuple):
@@ -81,13 +81,6 @@ class Reported(NamedTuple):
     x: np.ndarray  # the points (:meth:`SwimmerDAE.points`)
     dr: np.ndarray  # their displacements from the reference (:meth:`SwimmerDAE.point_displacements_of`)
     x_ref: np.ndarray  # the reference helix's points
-
-
-class View(NamedTuple):
-    """A steady state as the stages after the solve read it, once (:meth:`SwimmerDAE.view`), non-dimensional."""
-    state: State  # :meth:`SwimmerDAE.unpack` at zero rates
-    reported: Reported  # its reported points (the fields stage)
-    rates: tuple | None = None  # ``(rotation_rate, wobble_rate)`` (the stability stage's shifts), when asked
 
 
 class SwimmerDAE:
@@ -121,11 +114,6 @@ class SwimmerDAE:
     def reported(self, st: State) -> Reported:
         """The reported points of the state ``st`` (:meth:`unpack`): positions, displacements, reference."""
         return Reported(self.points(st.X), self.point_displacements_of(st.dX), self.points(self.ref.x))
-
-    def view(self, y, rates: bool = True) -> View:
-        """The :class:`View` of ``y``; ``rates``: with its :meth:`rotation_rate` and :meth:`wobble_rate`."""
-        st = self.unpack(y)
-        return View(st, self.reported(st), (self.rotation_rate(y), self.wobble_rate(y)) if rates else None)
 
     def nodes_from_points(self, P):
         """Rod nodes ``(N, 3)`` from reported points ``P`` (inverse of :meth:`points`; ghost 0 from the reference)."""

@@ -14,13 +14,25 @@ whose loads at a new shape cost an assembly).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from ..hydro.head import head_force, head_torque
 from ..rod.statics import internal_loads
 
-__all__ = ["steady_fields", "kinematic_fields", "positions_SI", "screw"]
+__all__ = ["View", "steady_fields", "kinematic_fields", "positions_SI", "screw"]
+
+
+class View(NamedTuple):
+    """A steady state as the stages after the solve read it, asked of the DAE once (:func:`rodsim.steady.level.level`):
+    its :meth:`~rodsim.swimmer.SwimmerDAE.unpack` at zero rates, its reported points
+    (:meth:`~rodsim.swimmer.SwimmerDAE.reported`) and, when the stability check will read them, its
+    ``(rotation_rate, wobble_rate)`` (:mod:`rodsim.steady.stability`'s shifts), non-dimensional."""
+
+    state: object
+    reported: object
+    rates: tuple | None = None
 
 
 def positions_SI(dae, y) -> np.ndarray:
@@ -49,7 +61,7 @@ def steady_fields(dae, y, view=None) -> dict:
     the kinematics are ``U = U_mean``, ``omega = Omega . n`` (:func:`screw`) with the
     vectors ``velocity``, ``angular_velocity``, ``rotation_axis`` and the rigid
     reference's ``wobble_angle_deg0``, ``orbit_radius0`` (same discretisation). ``view``: the
-    :class:`~rodsim.swimmer.View` of ``y`` when the caller has it (its state and reported points).
+    :class:`View` of ``y`` when the caller has it (its state and reported points).
     """
     sw = dae.swimmer
     sc = dae.scales

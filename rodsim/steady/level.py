@@ -15,7 +15,7 @@ outcomes before it as data:
   this resolution when Newton from the interpolated coarser level fails);
 * :func:`rodsim.steady.stability.verdict` -> :class:`~rodsim.steady.stability.Verdict`;
 * :func:`rodsim.steady.fields.steady_fields` (SI fields) and the rigid resistance; the polished state is
-  read once (:meth:`rodsim.swimmer.SwimmerDAE.view`) and passed to the verdict (its rates) and the fields
+  read once (a :class:`~rodsim.steady.fields.View`) and passed to the verdict (its rates) and the fields
   as data
   (:func:`rodsim.hydro.resistance.rigid_resistance`);
 * stretching (:func:`rodsim.steady.stretching.stretching`) -> :class:`Level`: a steady level's
@@ -42,7 +42,7 @@ from ..status import NOT_STEADY, PATH_NEWTON_CONTINUATION, PATH_NONE, STEADY, me
 from ..swimmer import SwimmerDAE
 from .build import Built, build, rigid_state
 from .fallback import continuation
-from .fields import steady_fields
+from .fields import View, steady_fields
 from .newton import newton_steady, succeeded
 from .stability import verdict
 from .start import FALLBACK_WALL_SHARE, Start, relax_from_rigid, start_at
@@ -231,7 +231,8 @@ def level(built: Built, start: Start, numerics, deadline: float) -> Level:
     # the state read once and passed on as data: its rates only when the stability check will read them (the
     # wobble rate of magnetic free motion costs a resistance of the current shape)
     checked = pol.status == STEADY and numerics.check_stability and time.perf_counter() <= deadline
-    view = dae.view(pol.y, rates=checked)
+    st = dae.unpack(pol.y)
+    view = View(st, dae.reported(st), (dae.rotation_rate(pol.y), dae.wobble_rate(pol.y)) if checked else None)
     ver = verdict(dae, pol.y, numerics, deadline, pol.status, pol.message, pol.operator, view.rates)
     fields = steady_fields(dae, pol.y, view)
     resistance = rigid_resistance(dae)

@@ -404,7 +404,7 @@ def assess(dae, y, *, dense_max: int = DENSE_MAX, growth=None, operator=None, ra
     motion the wobble pair's, refined from the shift ``i lambda0``) is judged
     against its error bound by the rule of the module docstring. ``operator``: a nonlocal
     model's exact Jacobian operator near ``y`` (:func:`pencil`). ``rates``: ``(omega, lambda0)`` of ``y``
-    (:meth:`~rodsim.swimmer.SwimmerDAE.view`) when the caller has them, else asked of the DAE here.
+    (:class:`rodsim.steady.fields.View`) when the caller has them, else asked of the DAE here.
     """
     growth = growth_rate if growth is None else growth
     t0 = time.perf_counter()
