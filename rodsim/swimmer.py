@@ -47,6 +47,7 @@ import scipy.sparse as sp
 from . import kernels
 from .hydro import head as _head
 from .hydro import model_class
+from .hydro.base import OPERATOR
 from .hydro.rft import RFT
 from .params import Numerics, Swimmer
 from .rod import energy as rod_energy
@@ -667,8 +668,13 @@ class SwimmerDAE:
         """Rates ``yp`` and algebraic unknowns (``V``, ``Omega`` / ``U``, ``omega``) consistent with the shape in ``y``.
 
         The residual is linear in the rates and in the algebraic unknowns at a
-        fixed shape (and orientation), so one linear solve gives them exactly.
+        fixed shape (and orientation), so one linear solve gives them exactly: sparse, or GMRES on the
+        exact operator of a model with ``jacobian = OPERATOR`` (:func:`rodsim.steady.krylov.consistent_rates`).
         """
+        if self.hydro.jacobian == OPERATOR:
+            from .steady.krylov import consistent_rates
+
+            return consistent_rates(self, y, drive=drive)
         from scipy.sparse.linalg import spsolve
 
         yp = np.zeros(self.n)

@@ -319,12 +319,6 @@ class BandedGMRES:
         return sun.ida.IDAPrecond(self.psetup, self.psolve), sun.ida.IDAJacTimes(None, self.jvsolve)
 
 
-def _consistent_rates(dae, y, drive):
-    """:meth:`rodsim.swimmer.SwimmerDAE.consistent_rates` (sparse solve), or GMRES on the exact operator
-    (:func:`rodsim.steady.krylov.consistent_rates`): :data:`CONSISTENT_RATES` by ``dae.hydro.jacobian``."""
-    return CONSISTENT_RATES[dae.hydro.jacobian](dae, y, drive)
-
-
 def max_edge_turn(dae, y) -> float:
     """Largest angle between an edge and its reference tangent.
 
@@ -416,14 +410,16 @@ class Relaxation:
 
 def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, max_steps: int | None = None,
           drive=None, near_checks: bool = True, transient_samples: int = 0, on_step=None,
-          time_unit: float = 1.0) -> Relaxation:
+          time_unit: float = 1.0, yp0=None) -> Relaxation:
     """Step ``dae`` with IDA from the shape ``y0`` (rates made consistent) until it is steady.
 
     Parameters
     ----------
     dae : :class:`rodsim.swimmer.SwimmerDAE`.
     numerics : :class:`rodsim.params.Numerics` (tolerances, linear solver, Newton tolerance).
-    y0 : initial state (scaled unknowns); ``U``, ``omega`` and the rates are made consistent.
+    y0 : initial state (scaled unknowns); ``U``, ``omega`` and the rates are made consistent
+        (:meth:`~rodsim.swimmer.SwimmerDAE.consistent_rates`) unless ``yp0`` is given.
+    yp0 : the rates of a consistent start ``(y0, yp0)`` (the relax stage's, :mod:`rodsim.steady.start`).
     t_max : end time (non-dimensional).
     deadline : ``time.perf_counter()`` value at which to stop.
     rate_tol : steady when the shape rate falls below it.
@@ -436,6 +432,7 @@ def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, 
     max_steps = numerics.max_steps if max_steps is None else int(max_steps)
     t_relax = relaxation_time(dae)
     # the solver first (its tolerances and callbacks need no state), then the consistent start it begins from
+    # (given, or made here)
     cnt = Counters()
     lag = None
     if dae.hydro.lagging and numerics.lagged_mobility and not transient_samples:
@@ -444,8 +441,10 @@ def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, 
     solver, guard, rtol = make_ida(dae, numerics, t_max, drive=drive, max_steps=max_steps, counters=cnt,
                                    deadline=deadline, lag=lag, atol_abs=atol_now)
     _deadline.check("while setting up the run")
-    d0 = 1.0 if drive is None else drive(0.0)
-    y, yp = _consistent_rates(dae, np.array(y0, float), d0)
+    if yp0 is None:
+        y, yp = dae.consistent_rates(np.array(y0, float), drive=1.0 if drive is None else drive(0.0))
+    else:
+        y, yp = np.array(y0, float), np.array(yp0, float)
     if lag is not None:
         lag.refresh(y)
     _deadline.check("while setting up the run")
@@ -516,7 +515,7 @@ def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, 
                 atol_now = rtol * q_scale
                 if lag is not None:
                     lag.refresh(yy)
-                y_c, yp_c = _consistent_rates(dae, yy, 1.0 if drive is None else drive(t))
+                y_c, yp_c = dae.consistent_rates(yy, drive=1.0 if drive is None else drive(t))
                 solver, guard, rtol = make_ida(dae, numerics, t_max, drive=drive, atol_abs=atol_now,
                                                max_steps=max(max_steps - out.steps, 10), counters=cnt,
                                                deadline=deadline, lag=lag)
@@ -542,8 +541,6 @@ def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, 
 #: IDA's linear solver for each kind of Jacobian (:attr:`rodsim.hydro.base.HydroModel.jacobian`),
 #: ``numerics.linear_solver = "banded"``
 IDA_LINEAR = {SPARSE: _gmres_banded, OPERATOR: _gmres_operator}
-#: consistent rates for each kind of Jacobian
-CONSISTENT_RATES = {
-    SPARSE: lambda dae, y, drive: dae.consistent_rates(y, drive=drive),
-    OPERATOR: lambda dae, y, drive: _krylov.consistent_rates(dae, y, drive=drive),
-}
+#: consistent rates for each kind of Jacobian: the DAE's own for both (:meth:`rodsim.swimmer.SwimmerDAE.consistent_rates`
+#: solves with the model's exact Jacobian); kept for the stepper (:mod:`rodsim.dynamics.stepper`)
+CONSISTENT_RATES = {kind: (lambda dae, y, drive: dae.consistent_rates(y, drive=drive)) for kind in (SPARSE, OPERATOR)}

@@ -18,7 +18,7 @@ handful of iterations (measured in docs/hydrodynamics.md).
 
 Used by :func:`rodsim.steady.ida.make_ida` (IDA's GMRES: :func:`ida_callbacks`), by
 :func:`rodsim.steady.newton.newton_steady` (Newton-Krylov), by
-:func:`rodsim.steady.ida.relax` (:func:`consistent_rates`) and by the stability check (the
+:meth:`rodsim.swimmer.SwimmerDAE.consistent_rates` (:func:`consistent_rates`) and by the stability check (the
 dense pencil, :mod:`rodsim.steady.stability`). :func:`jacobian_solver` is the linear solve with ``J`` at a
 steady state for either kind of Jacobian (the exact banded LU, or GMRES preconditioned by it): the
 stretching stage's (:mod:`rodsim.steady.inextensible`, :mod:`rodsim.steady.stretching`).

@@ -1,6 +1,7 @@
 """The relax stage of a level (:mod:`rodsim.steady.level`): where its Newton starts, a :class:`Start`.
 
-:func:`relax_from_rigid` steps the DAE with IDA from the rigid helix (:func:`rodsim.steady.ida.relax`)
+:func:`relax_from_rigid` steps the DAE with IDA from the rigid helix (:func:`rodsim.steady.ida.relax`, handed the
+consistent start: the rigid helix at the drive's start with its consistent rates)
 and, when time stepping ends without a steady state, runs the fallback
 (:func:`rodsim.steady.fallback.continuation`, issue 17); :func:`start_at` starts from a given state, the
 interpolated coarser level (:func:`interpolate_state`) or the rigid helix,
@@ -71,12 +72,13 @@ def relax_from_rigid(built: Built, numerics, deadline: float, transient_samples:
     def ramp(tt):
         return 1.0 if t_on == 0.0 else -math.expm1(-tt / t_on)
 
-    y0 = dae.initial_state(ramp(0.0))
+    # the rigid helix at the drive's start, its rates and kinematics made consistent (IDA's start, as data)
+    y0, yp0 = dae.consistent_rates(dae.initial_state(ramp(0.0)), drive=ramp(0.0))
     now = time.perf_counter()
     ida_deadline = now + (1.0 - FALLBACK_WALL_SHARE) * (deadline - now) if numerics.fallback else deadline
     rel = relax(dae, numerics, y0, t_max=t_max, deadline=ida_deadline, rate_tol=numerics.steady_tol,
                 drive=ramp if t_on else None, transient_samples=transient_samples, on_step=on_step,
-                time_unit=sc.time)
+                time_unit=sc.time, yp0=yp0)
     iterations = rel.newton.iterations if rel.newton is not None else 0
     # issue 17: every end of time stepping without a steady state but a t_max the user set -> the fallback
     if not numerics.fallback or rel.status == STEADY or (rel.reason == "t_max" and numerics.t_max is not None):
