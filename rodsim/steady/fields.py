@@ -14,13 +14,25 @@ whose loads at a new shape cost an assembly).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from ..hydro.head import head_force, head_torque
 from ..rod.statics import internal_loads
 
-__all__ = ["steady_fields", "kinematic_fields", "positions_SI", "screw"]
+__all__ = ["View", "steady_fields", "kinematic_fields", "positions_SI", "screw"]
+
+
+class View(NamedTuple):
+    """A steady state as the stages after the solve read it, asked of the DAE once (:func:`rodsim.steady.level.level`):
+    its :meth:`~rodsim.swimmer.SwimmerDAE.unpack` at zero rates, its reported points
+    (:meth:`~rodsim.swimmer.SwimmerDAE.reported`) and, when the stability check will read them, its
+    ``(rotation_rate, wobble_rate)`` (:mod:`rodsim.steady.stability`'s shifts), non-dimensional."""
+
+    state: object
+    reported: object
+    rates: tuple | None = None
 
 
 def positions_SI(dae, y) -> np.ndarray:
@@ -42,23 +54,24 @@ def screw(V, Omega, n) -> dict:
                 wobble_angle_deg=math.degrees(math.atan2(math.hypot(n[0], n[1]), n[2])))
 
 
-def steady_fields(dae, y) -> dict:
+def steady_fields(dae, y, view=None) -> dict:
     """The SI fields of a :class:`rodsim.result.Result` at state ``y``: kinematics, shape, internal loads, torque.
 
     Free motion adds nothing to the shape fields (body frame, as in axial motion);
     the kinematics are ``U = U_mean``, ``omega = Omega . n`` (:func:`screw`) with the
     vectors ``velocity``, ``angular_velocity``, ``rotation_axis`` and the rigid
-    reference's ``wobble_angle_deg0``, ``orbit_radius0`` (same discretisation).
+    reference's ``wobble_angle_deg0``, ``orbit_radius0`` (same discretisation). ``view``: the
+    :class:`View` of ``y`` when the caller has it (its state and reported points).
     """
     sw = dae.swimmer
     sc = dae.scales
-    st = dae.unpack(y)
+    st = dae.unpack(y) if view is None else view.state
     Xr, th, U, w = st.X, st.th, st.U, st.w
     sc_now = screw(st.V, st.Omega, st.n)
     Fr, T, Ft, Tt = dae.hydro.loads(Xr, np.zeros_like(Xr), np.zeros(dae.N - 1), st.V, st.Omega)
     Fz, Tz = Ft[2], Tt[2]
     # reported points: the clamp point s = 0 (no load of its own) and nodes 1..
-    rp = dae.reported(st)
+    rp = dae.reported(st) if view is None else view.reported
     X = rp.x
     Fint, Mint = internal_loads(X, np.vstack([np.zeros(3), Fr[1:]]), T, np.diff(Xr, axis=0))
     if sw.mode == "motor" and dae.free:

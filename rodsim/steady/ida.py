@@ -34,7 +34,7 @@ from ..hydro.base import OPERATOR, SPARSE
 from ..status import DIVERGED, NOT_STEADY, SOLVER_FAILED, STEADY, message
 from . import krylov as _krylov
 from .newton import NewtonResult, newton_steady, succeeded
-from .relax import relaxation_time
+from .relax import linear_response_size, relaxation_time, shape_roundoff  # noqa: F401 - shape_roundoff: kept importable here
 
 __all__ = ["linear_response_size", "shape_roundoff", "make_ida", "effective_tolerances", "relax", "Relaxation", "Counters", "shape_rate", "max_edge_turn",
            "stop_check", "guarded_residual"]
@@ -113,42 +113,6 @@ def deformation_atol(dae, numerics, y_rigid) -> float:
     if not (math.isfinite(q) and q > 0.0):  # singular or no response: keep the requested tolerance
         return atol
     return min(atol, max(ATOL_FRACTION * q, floor))
-
-
-def linear_response_size(dae, y_rigid) -> float:
-    """``max|q_lin|``: the shape part of one Newton step on ``F(y, 0) = 0`` from the rigid helix (scaled units).
-
-    The linear response to the drive, within ``O(P)`` relative of the steady
-    deformation (2% at the presets); NaN where the Jacobian is singular.
-    """
-    from scipy.sparse.linalg import splu
-
-    zero = np.zeros(dae.n)
-    try:
-        Jy, _ = dae.jacobian_data(y_rigid, zero)
-        d = splu(dae.matrix(Jy).tocsc()).solve(-dae.residual(y_rigid, zero))
-    except (RuntimeError, ValueError):
-        return math.nan
-    return float(np.max(np.abs(d[dae.pos_idx])))
-
-
-def shape_roundoff(dae, y_rigid) -> float:
-    """Relative round-off of the steady deformation: ``eps_mach / (P h max|q_lin|)``.
-
-    The unknowns carry the shape in units of ``P L`` on top of the rigid helix,
-    and the curvatures difference them over ``h``: a deformation of relative size
-    ``P max|q|`` is resolved to about this fraction (the stalled Newton updates
-    sit at 1-7 ``eps_mach / P``, :mod:`rodsim.steady.newton`). Measured
-    (docs/stiff_limit.md): the shape's error is about ``0.03`` times this and
-    ``delta_U``'s grows faster, 0.3% at 0.012 and 13% at 0.12 (abf).
-    Infinite when the linear response is zero, NaN when it is not defined.
-    """
-    q = linear_response_size(dae, y_rigid)
-    if not math.isfinite(q):
-        return math.nan
-    if q == 0.0:
-        return math.inf
-    return float(np.finfo(float).eps / (dae.eps * dae.h * q))
 
 
 def make_ida(dae, numerics, t_max: float, drive=None, max_steps: int | None = None,
@@ -355,12 +319,6 @@ class BandedGMRES:
         return sun.ida.IDAPrecond(self.psetup, self.psolve), sun.ida.IDAJacTimes(None, self.jvsolve)
 
 
-def _consistent_rates(dae, y, drive):
-    """:meth:`rodsim.swimmer.SwimmerDAE.consistent_rates` (sparse solve), or GMRES on the exact operator
-    (:func:`rodsim.steady.krylov.consistent_rates`): :data:`CONSISTENT_RATES` by ``dae.hydro.jacobian``."""
-    return CONSISTENT_RATES[dae.hydro.jacobian](dae, y, drive)
-
-
 def max_edge_turn(dae, y) -> float:
     """Largest angle between an edge and its reference tangent.
 
@@ -452,14 +410,16 @@ class Relaxation:
 
 def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, max_steps: int | None = None,
           drive=None, near_checks: bool = True, transient_samples: int = 0, on_step=None,
-          time_unit: float = 1.0) -> Relaxation:
+          time_unit: float = 1.0, yp0=None) -> Relaxation:
     """Step ``dae`` with IDA from the shape ``y0`` (rates made consistent) until it is steady.
 
     Parameters
     ----------
     dae : :class:`rodsim.swimmer.SwimmerDAE`.
     numerics : :class:`rodsim.params.Numerics` (tolerances, linear solver, Newton tolerance).
-    y0 : initial state (scaled unknowns); ``U``, ``omega`` and the rates are made consistent.
+    y0 : initial state (scaled unknowns); ``U``, ``omega`` and the rates are made consistent
+        (:meth:`~rodsim.swimmer.SwimmerDAE.consistent_rates`) unless ``yp0`` is given.
+    yp0 : the rates of a consistent start ``(y0, yp0)`` (the relax stage's, :mod:`rodsim.steady.start`).
     t_max : end time (non-dimensional).
     deadline : ``time.perf_counter()`` value at which to stop.
     rate_tol : steady when the shape rate falls below it.
@@ -472,6 +432,7 @@ def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, 
     max_steps = numerics.max_steps if max_steps is None else int(max_steps)
     t_relax = relaxation_time(dae)
     # the solver first (its tolerances and callbacks need no state), then the consistent start it begins from
+    # (given, or made here)
     cnt = Counters()
     lag = None
     if dae.hydro.lagging and numerics.lagged_mobility and not transient_samples:
@@ -480,8 +441,10 @@ def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, 
     solver, guard, rtol = make_ida(dae, numerics, t_max, drive=drive, max_steps=max_steps, counters=cnt,
                                    deadline=deadline, lag=lag, atol_abs=atol_now)
     _deadline.check("while setting up the run")
-    d0 = 1.0 if drive is None else drive(0.0)
-    y, yp = _consistent_rates(dae, np.array(y0, float), d0)
+    if yp0 is None:
+        y, yp = dae.consistent_rates(np.array(y0, float), drive=1.0 if drive is None else drive(0.0))
+    else:
+        y, yp = np.array(y0, float), np.array(yp0, float)
     if lag is not None:
         lag.refresh(y)
     _deadline.check("while setting up the run")
@@ -552,7 +515,7 @@ def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, 
                 atol_now = rtol * q_scale
                 if lag is not None:
                     lag.refresh(yy)
-                y_c, yp_c = _consistent_rates(dae, yy, 1.0 if drive is None else drive(t))
+                y_c, yp_c = dae.consistent_rates(yy, drive=1.0 if drive is None else drive(t))
                 solver, guard, rtol = make_ida(dae, numerics, t_max, drive=drive, atol_abs=atol_now,
                                                max_steps=max(max_steps - out.steps, 10), counters=cnt,
                                                deadline=deadline, lag=lag)
@@ -578,8 +541,6 @@ def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, 
 #: IDA's linear solver for each kind of Jacobian (:attr:`rodsim.hydro.base.HydroModel.jacobian`),
 #: ``numerics.linear_solver = "banded"``
 IDA_LINEAR = {SPARSE: _gmres_banded, OPERATOR: _gmres_operator}
-#: consistent rates for each kind of Jacobian
-CONSISTENT_RATES = {
-    SPARSE: lambda dae, y, drive: dae.consistent_rates(y, drive=drive),
-    OPERATOR: lambda dae, y, drive: _krylov.consistent_rates(dae, y, drive=drive),
-}
+#: consistent rates for each kind of Jacobian: the DAE's own for both (:meth:`rodsim.swimmer.SwimmerDAE.consistent_rates`
+#: solves with the model's exact Jacobian); kept for the stepper (:mod:`rodsim.dynamics.stepper`)
+CONSISTENT_RATES = {kind: (lambda dae, y, drive: dae.consistent_rates(y, drive=drive)) for kind in (SPARSE, OPERATOR)}

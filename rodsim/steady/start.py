@@ -1,9 +1,10 @@
 """The relax stage of a level (:mod:`rodsim.steady.level`): where its Newton starts, a :class:`Start`.
 
-:func:`relax_from_rigid` steps the DAE with IDA from the rigid helix (:func:`rodsim.steady.ida.relax`)
+:func:`relax_from_rigid` steps the DAE with IDA from the rigid helix (:func:`rodsim.steady.ida.relax`, handed the
+consistent start: the rigid helix at the drive's start with its consistent rates)
 and, when time stepping ends without a steady state, runs the fallback
 (:func:`rodsim.steady.fallback.continuation`, issue 17); :func:`start_at` starts from a given state, the
-interpolated coarser level (:func:`rodsim.steady.extrapolate.interpolate_state`) or the rigid helix,
+interpolated coarser level (:func:`interpolate_state`) or the rigid helix,
 without time stepping. Both read the build stage's outcome (:class:`rodsim.steady.build.Built`) as data.
 """
 
@@ -14,16 +15,16 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from .. import deadline as _deadline
 from ..status import PATH_CONTINUATION, PATH_IDA, PATH_NEWTON, STEADY, message
 from .build import Built, rigid_state
-from .extrapolate import interpolate_state
 from .fallback import continuation
 from .ida import Relaxation, relax
 from .newton import NewtonResult
 
-__all__ = ["Start", "relax_from_rigid", "start_at", "FALLBACK_WALL_SHARE"]
+__all__ = ["Start", "relax_from_rigid", "start_at", "interpolate_state", "FALLBACK_WALL_SHARE"]
 
 #: share of the time left reserved for the fallback: time stepping stops at the rest
 FALLBACK_WALL_SHARE = 0.25
@@ -71,12 +72,13 @@ def relax_from_rigid(built: Built, numerics, deadline: float, transient_samples:
     def ramp(tt):
         return 1.0 if t_on == 0.0 else -math.expm1(-tt / t_on)
 
-    y0 = dae.initial_state(ramp(0.0))
+    # the rigid helix at the drive's start, its rates and kinematics made consistent (IDA's start, as data)
+    y0, yp0 = dae.consistent_rates(dae.initial_state(ramp(0.0)), drive=ramp(0.0))
     now = time.perf_counter()
     ida_deadline = now + (1.0 - FALLBACK_WALL_SHARE) * (deadline - now) if numerics.fallback else deadline
     rel = relax(dae, numerics, y0, t_max=t_max, deadline=ida_deadline, rate_tol=numerics.steady_tol,
                 drive=ramp if t_on else None, transient_samples=transient_samples, on_step=on_step,
-                time_unit=sc.time)
+                time_unit=sc.time, yp0=yp0)
     iterations = rel.newton.iterations if rel.newton is not None else 0
     # issue 17: every end of time stepping without a steady state but a t_max the user set -> the fallback
     if not numerics.fallback or rel.status == STEADY or (rel.reason == "t_max" and numerics.t_max is not None):
@@ -105,3 +107,16 @@ def start_at(built: Built, y_start=None, coarse=None) -> Start:
     if coarse is not None:
         return Start(interpolate_state(coarse.dae, coarse.y, dae), STEADY, "", PATH_NEWTON, refinable=True)
     return Start(rigid_state(built), STEADY, "", PATH_NEWTON)
+
+
+def interpolate_state(coarse, yc, fine) -> np.ndarray:
+    """Fine-grid unknowns from a coarse steady state: cubic splines in arclength (rod nodes, edge midpoints)."""
+    st = coarse.unpack(yc)
+    sn_c = (np.arange(coarse.N) - 0.5) * coarse.h
+    se_c = np.arange(coarse.N - 1) * coarse.h
+    sn_f = (np.arange(fine.N) - 0.5) * fine.h
+    se_f = np.arange(fine.N - 1) * fine.h
+    dX = CubicSpline(sn_c, st.dX, axis=0)(sn_f)
+    th = CubicSpline(se_c, st.th)(se_f)
+    # the kinematic block is non-dimensional in units that do not depend on the resolution
+    return fine.pack_state(fine.ref.x + dX, th, yc[coarse.kin_idx])
