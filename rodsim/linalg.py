@@ -20,6 +20,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
+try:  # the gufunc np.linalg.solve calls, without its per-call wrapping (~25 us of a ~100 us solve)
+    from numpy.linalg._umath_linalg import solve1 as _solve1
+except ImportError:  # pragma: no cover - another NumPy's layout
+    _solve1 = None
+
 __all__ = ["BorderedBanded"]
 
 
@@ -90,7 +95,12 @@ class BorderedBanded:
         self.solves += 1
         m = self.m
         x1, _ = self._band_solve(r[:m])
-        z = np.linalg.solve(self._S, r[m:] - self._c @ x1)
+        rhs = r[m:] - self._c @ x1
+        # S is non-singular (factor checked det(S)); the same gufunc as np.linalg.solve, so the same digits
+        if _solve1 is not None and rhs.dtype == np.float64:
+            z = _solve1(self._S, rhs, signature="dd->d")
+        else:
+            z = np.linalg.solve(self._S, rhs)
         out = np.empty(self.n)
         out[:m] = x1 - self._Ab @ z
         out[m:] = z

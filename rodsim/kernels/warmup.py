@@ -33,5 +33,13 @@ def prepare() -> float:
     d = SwimmerDAE(preset("abf"), Numerics(nodes=12))
     y, yp = d.initial_state(), np.zeros(d.n)
     d.residual(y, yp)
-    d.jacobian_data(y, yp)
+    Jy, Jyp = d.jacobian_data(y, yp)
+    from ..steady.ida import csr_order
+    from .sparse import pencil_matvec
+
+    indptr, indices, perm = csr_order(d.sparsity)
+    pencil_matvec(indptr, indices, Jy[perm], Jyp[perm], y, 1.0, np.empty(d.n))
+    from ..steady.ida import max_edge_turn
+
+    max_edge_turn(d, y)
     return time.perf_counter() - t0

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import deadline as _deadline
+from .. import kernels as _kernels
 from ..hydro.base import OPERATOR, SPARSE
 from ..status import DIVERGED, NOT_STEADY, SOLVER_FAILED, STEADY, message
 from . import krylov as _krylov
@@ -309,7 +310,8 @@ class BandedGMRES:
     def __init__(self, dae, guard: dict, cnt: Counters, stopped):
         self.dae, self.guard, self.cnt, self.stopped = dae, guard, cnt, stopped
         self.bb = None
-        self.Jy = self.Jyp = None
+        self.Jy = self.Jyp = None  # CSR values (:func:`csr_order`) of the last setup's dF/dy, dF/dyp
+        self.csr = None
         self.ok = False
 
     def psetup(self, t, yy, yyp, res, cj):
@@ -320,7 +322,11 @@ class BandedGMRES:
             self.ok = False
             return
         Jy, Jyp, data = got
-        self.Jy, self.Jyp = dae.matrix(Jy).tocsr(), dae.matrix(Jyp).tocsr()
+        if self.csr is None:
+            self.csr = csr_order(dae.sparsity)
+        indptr, indices, perm = self.csr
+        # dae.matrix(J).tocsr() without the conversions: the same CSR arrays, so the same products
+        self.Jy, self.Jyp = Jy[perm], Jyp[perm]
         cnt.nlu += 1
         if self.bb is None:
             from ..linalg import BorderedBanded
@@ -345,14 +351,36 @@ class BandedGMRES:
         if self.stopped() or self.Jy is None:
             Jv[:] = v
             return
-        v = np.asarray(v)
-        Jv[:] = self.Jy @ v + cj * (self.Jyp @ v)
+        v = np.asarray(v, dtype=float)
+        indptr, indices, _ = self.csr
+        if _kernels.compiled():
+            from ..kernels.sparse import pencil_matvec
+
+            out = np.empty(len(v))
+            pencil_matvec(indptr, indices, self.Jy, self.Jyp, v, float(cj), out)
+            Jv[:] = out
+            return
+        import scipy.sparse as sp
+
+        n = len(v)
+        A = sp.csr_matrix((self.Jy, indices, indptr), shape=(n, n))
+        B = sp.csr_matrix((self.Jyp, indices, indptr), shape=(n, n))
+        Jv[:] = A @ v + cj * (B @ v)
 
     def callbacks(self):
         """scikit-sundae's ``(precond, jactimes)`` of this object."""
         import sksundae as sun
 
         return sun.ida.IDAPrecond(self.psetup, self.psolve), sun.ida.IDAJacTimes(None, self.jvsolve)
+
+
+def csr_order(pattern):
+    """``(indptr, indices, perm)``: the CSR arrays of the CSC ``pattern`` and the order of its values,
+    ``csc.tocsr().data == csc.data[perm]`` (rows' columns sorted, as SciPy's conversion leaves them)."""
+    m = pattern.copy()
+    m.data = np.arange(m.nnz, dtype=float)  # exact below 2^53
+    c = m.tocsr()
+    return c.indptr.copy(), c.indices.copy(), c.data.astype(np.int64)
 
 
 def _consistent_rates(dae, y, drive):
@@ -367,6 +395,12 @@ def max_edge_turn(dae, y) -> float:
     The reference director is the parallel transport from the reference tangent,
     singular when an edge points backwards (``1 + t . tbar -> 0``).
     """
+    if _kernels.compiled() and getattr(type(dae).unpack, "__qualname__", "") == "SwimmerDAE.unpack":
+        from ..kernels.guards import min_edge_cosine  # the same digits in one pass (after every IDA step)
+
+        c = min_edge_cosine(dae.ref.x, dae.ref.tbar, np.ascontiguousarray(y, dtype=float), dae.pos_idx,
+                            float(dae.eps))
+        return float(np.arccos(np.clip(c, -1.0, 1.0)))
     X = dae.unpack(y).X
     e = np.diff(X, axis=0)
     c = np.sum(e * dae.ref.tbar, axis=1) / np.linalg.norm(e, axis=1)
