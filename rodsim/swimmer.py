@@ -379,9 +379,11 @@ class SwimmerDAE:
         Node outputs ``("F", c)``, ``("Tq", c)``; edge outputs ``("T", 0)``, ``("Tt", c)``
         (:meth:`rodsim.hydro.base.HydroModel.jets`), in the fixed order of :meth:`_pattern` and :meth:`_values`.
         """
+        if getattr(self, "_feeds_memo", None) is not None:  # fixed per instance; built once (~70 us)
+            return self._feeds_memo
         N, f2f = self.N, self._full2free
         i, j = np.arange(N), np.arange(N - 1)
-        node, edge = [], []
+        node, edge = self._feeds_memo = [], []
         for c in range(3):
             rows = [f2f[3 * i + c]]
             if self.drag_rows[c] >= 0:
@@ -487,7 +489,8 @@ class SwimmerDAE:
         return np.concatenate(rows), np.concatenate(cols), np.concatenate(rate)
 
     def _values(self, y, yp, parts=False):
-        """Jacobian entries' values in the order of :meth:`_pattern` (``parts``: as the list of arrays that concatenate to them)."""
+        """Jacobian entries' values in the order of :meth:`_pattern` (``parts``: as ``(values, scale, repeats)``,
+        whose ``values * scale`` repeated concatenate to them: :func:`rodsim.kernels.scatter.scatter_parts`)."""
         st = self.unpack(y, yp)
         if self._maps is None:
             self._maps = self._stencil_maps()
@@ -498,14 +501,15 @@ class SwimmerDAE:
         (F, Tq), (T, Tt) = self.hydro.jets(st.X, st.Xd, st.thd, st.V, st.Omega)
         # elastic: -Hessian, columns scaled by eps; the couples' forces as jets over the drag stencils
         ev, Qb = rod_energy.force_jets(self.ref, st.dX, st.th, T)
-        vals = [-self.eps * ev]
-        out = {"F": F, "Tq": Tq, "T": (T,), "Tt": Tt, "Qb": Qb, "Qa": tuple(-q for q in Qb)}
+        vals = [(ev, -self.eps, 1)]
+        out = {"F": F, "Tq": Tq, "T": (T,), "Tt": Tt, "Qb": Qb, "Qa": Qb}  # Qa = -Qb: its scale negated
         for feeds, scale in ((node, nscale), (edge, escale)):
             for (name, c), rlist in feeds:
-                g = (out[name][c].g * scale).ravel()
-                vals.extend([g] * len(rlist))
-        vals.append(np.array(border, dtype=float))
-        return vals if parts else np.concatenate(vals)
+                vals.append((out[name][c].g, -scale if name == "Qa" else scale, len(rlist)))
+        vals.append((np.array(border, dtype=float), 1.0, 1))
+        if parts:
+            return vals
+        return np.concatenate([np.tile((v * s).ravel(), k) for v, s, k in vals])
 
     #: the Jacobian's pattern and slot maps per layout (read-only), once a process: 10-20 ms a build
     _PATTERNS: dict = {}
