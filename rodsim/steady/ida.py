@@ -351,7 +351,7 @@ class BandedGMRES:
         if self.stopped() or self.Jy is None:
             Jv[:] = v
             return
-        v = np.asarray(v, dtype=float)
+        v = np.array(v, dtype=float)  # a writable copy: IDA's vector is read-only (one kernel signature)
         indptr, indices, _ = self.csr
         if _kernels.compiled():
             from ..kernels.sparse import pencil_matvec
@@ -398,8 +398,7 @@ def max_edge_turn(dae, y) -> float:
     if _kernels.compiled() and getattr(type(dae).unpack, "__qualname__", "") == "SwimmerDAE.unpack":
         from ..kernels.guards import min_edge_cosine  # the same digits in one pass (after every IDA step)
 
-        c = min_edge_cosine(dae.ref.x, dae.ref.tbar, np.ascontiguousarray(y, dtype=float), dae.pos_idx,
-                            float(dae.eps))
+        c = min_edge_cosine(dae.ref.x, dae.ref.tbar, np.array(y, dtype=float), dae.pos_idx, float(dae.eps))
         return float(np.arccos(np.clip(c, -1.0, 1.0)))
     X = dae.unpack(y).X
     e = np.diff(X, axis=0)
