@@ -179,6 +179,7 @@ class SwimmerDAE:
         local = RFT(self.zperp, self.rho, self.zr, self.weights, head_radius=self.a, motor=self.mode == "motor",
                     motor_torque=self.sign_M)
         self.hydro = model_class(swimmer.hydrodynamics).build(swimmer, sc, local)
+        self._own_rft = self.hydro is local  # the model is the DAE's RFT: one compiled residual call
 
     def _setup_unknowns(self, centred_end: bool):
         """Index maps of the shape unknowns and of the kinematic block (see the module docstring)."""
@@ -332,14 +333,18 @@ class SwimmerDAE:
 
     def residual(self, y, yp, out=None, drive=1.0):
         self.nres += 1
-        st = self.unpack(y, yp)
-        N = self.N
-        Fn, T, Ft, Tt = self.hydro.loads(st.X, st.Xd, st.thd, st.V, st.Omega)
-        # elastic forces, and the couples about the edge tangents working on the nodes (rod_energy.couple_gradient)
-        g, Q = rod_energy.forces(self.ref, st.dX, st.th, T)
         r = np.empty(self.n) if out is None else out
-        r[self.pos_idx] = (Fn + Q - g[: 3 * N].reshape(N, 3))[2:]
-        r[self.th_idx] = (T - g[3 * N :])[1:]
+        if self._own_rft and np.isrealobj(y) and np.isrealobj(yp) and kernels.compiled():
+            from .kernels.residual import rft_residual  # the rows below in one call, the same digits
+
+            st, Ft, Tt = rft_residual(self, y, yp, r)
+        else:
+            st, N = self.unpack(y, yp), self.N
+            Fn, T, Ft, Tt = self.hydro.loads(st.X, st.Xd, st.thd, st.V, st.Omega)
+            # elastic forces, and the couples about the edge tangents working on the nodes (rod_energy.couple_gradient)
+            g, Q = rod_energy.forces(self.ref, st.dX, st.th, T)
+            r[self.pos_idx] = (Fn + Q - g[: 3 * N].reshape(N, 3))[2:]
+            r[self.th_idx] = (T - g[3 * N :])[1:]
         if not self.free:
             r[self.iU], r[self.iW] = self.balances(Ft[2], Tt[2], st.U, st.w, drive)
             return r

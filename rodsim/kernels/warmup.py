@@ -33,6 +33,10 @@ def prepare() -> float:
     d = SwimmerDAE(preset("abf"), Numerics(nodes=12))
     y, yp = d.initial_state(), np.zeros(d.n)
     d.residual(y, yp)
+    from ..rod import energy
+
+    st = d.unpack(y, yp)  # the rod's forces also outside the residual's single call (fields, theory)
+    energy.forces(d.ref, st.dX, st.th, np.zeros(d.N - 1))
     Jy, Jyp = d.jacobian_data(y, yp)
     from ..steady.ida import csr_order
     from .sparse import pencil_matvec
