@@ -212,7 +212,7 @@ print(json.dumps([first, warmup.prepare(), before, sigs()]))
     assert before == after
     entries = {"rod.gradient", "rod.hessian", "drag.loads", "drag.node_jets", "drag.edge_jets", "scatter.scatter_times",
                "scatter.scatter_scaled", "couple.forces", "couple.force_jets", "sparse.pencil_matvec",
-               "guards.min_edge_cosine", "residual.rft_rows"}
+               "guards.min_edge_cosine", "guards.largest_norms", "residual.rft_rows"}
     assert {k.removeprefix("rodsim.kernels.") for k, n in before.items() if n > 0} >= entries  # what the solvers call
 
 

@@ -43,7 +43,8 @@ def prepare() -> float:
 
     indptr, indices, perm = csr_order(d.sparsity)
     pencil_matvec(indptr, indices, Jy[perm], Jyp[perm], y, 1.0, np.empty(d.n))
-    from ..steady.ida import max_edge_turn
+    from ..steady.ida import max_edge_turn, shape_rate
 
     max_edge_turn(d, y)
+    shape_rate(d, y, yp, 1.0)
     return time.perf_counter() - t0

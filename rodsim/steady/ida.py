@@ -124,13 +124,22 @@ def linear_response_size(dae, y_rigid) -> float:
     """
     from scipy.sparse.linalg import splu
 
+    # a DAE's set-up does not change: the same y_rigid gives the same number, asked twice per run (the
+    # base level's round-off and IDA's atol)
+    key = np.asarray(y_rigid, dtype=float).tobytes()
+    memo = getattr(dae, "_linear_response_memo", None)
+    if memo is not None and memo[0] == key:
+        return memo[1]
     zero = np.zeros(dae.n)
     try:
         Jy, _ = dae.jacobian_data(y_rigid, zero)
         d = splu(dae.matrix(Jy).tocsc()).solve(-dae.residual(y_rigid, zero))
     except (RuntimeError, ValueError):
-        return math.nan
-    return float(np.max(np.abs(d[dae.pos_idx])))
+        q = math.nan
+    else:
+        q = float(np.max(np.abs(d[dae.pos_idx])))
+    dae._linear_response_memo = (key, q)
+    return q
 
 
 def shape_roundoff(dae, y_rigid) -> float:
@@ -411,10 +420,15 @@ def shape_rate(dae, y, yp, t_relax: float) -> float:
 
     The outer ghost node beyond the free end is algebraic: IDA's rate for it means nothing.
     """
-    q = y[dae.drag_pos_idx]
-    qd = yp[dae.drag_pos_idx]
-    qn = np.sqrt(np.sum(q * q, axis=1)).max()
-    qdn = np.sqrt(np.sum(qd * qd, axis=1)).max()
+    if _kernels.compiled():  # the same digits in one pass (after every IDA step)
+        from ..kernels.guards import largest_norms
+
+        qn, qdn = largest_norms(np.array(y, dtype=float), np.array(yp, dtype=float), dae.drag_pos_idx)
+    else:
+        q = y[dae.drag_pos_idx]
+        qd = yp[dae.drag_pos_idx]
+        qn = np.sqrt(np.sum(q * q, axis=1)).max()
+        qdn = np.sqrt(np.sum(qd * qd, axis=1)).max()
     if qn == 0.0:
         return math.inf
     return float(qdn * t_relax / qn)
