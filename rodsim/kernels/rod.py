@@ -166,6 +166,28 @@ def _add_stretch(out, dX, e0, ebar, EA):
 
 
 @jit
+def _column(K, ll, r, h):
+    """Column ``ll`` of the stencil's Hessian ``K`` from one complex step's ``(dE/de_a, dE/de_b, dE/dtheta_a,
+    dE/dtheta_b)``."""
+    gea, geb, gta, gtb = r
+    for m in range(3):
+        K[m, ll] = gea[m].imag / h
+        K[3 + m, ll] = geb[m].imag / h
+    K[6, ll] = gta.imag / h
+    K[7, ll] = gtb.imag / h
+
+
+@jit
+def _real_parts(G, r):
+    gea, geb, gta, gtb = r
+    for m in range(3):
+        G[m] = gea[m].real
+        G[3 + m] = geb[m].real
+    G[6] = gta.real
+    G[7] = gtb.real
+
+
+@jit
 def hessian(dX, th, e0, tbar, ubar, ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA):
     """Gradient (4N - 1,) and Hessian values in the triplet order of :func:`rodsim.rod.energy.hessian_triplets`.
 
@@ -200,23 +222,24 @@ def hessian(dX, th, e0, tbar, ubar, ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA
         ea = add(row(e0, s), sub((v[3], v[4], v[5]), (v[0], v[1], v[2])))
         eb = add(row(e0, s + 1), sub((v[6], v[7], v[8]), (v[3], v[4], v[5])))
         tba, uba, tbb, ubb = row(tbar, s), row(ubar, s), row(tbar, s + 1), row(ubar, s + 1)
-        for ll in range(8):
+        tha, thb, lb_, k1_, k2_, tau_ = v[9], v[10], lbar[s], kbar1[s], kbar2[s], taubar[s]
+        # one complex step per variable; the variables not stepped stay real, so numba compiles each
+        # direction's core with real arithmetic wherever the step does not reach (a complex number
+        # with a zero imaginary part gives the same real and imaginary parts, to the sign of a zero)
+        for ll in range(3):
             da = (1j * h if ll == 0 else 0j, 1j * h if ll == 1 else 0j, 1j * h if ll == 2 else 0j)
-            db = (1j * h if ll == 3 else 0j, 1j * h if ll == 4 else 0j, 1j * h if ll == 5 else 0j)
-            gea, geb, gta, gtb = _bend_twist_core(add(ea, da), add(eb, db), v[9] + (1j * h if ll == 6 else 0j),
-                                                  v[10] + (1j * h if ll == 7 else 0j), tba, uba, tbb, ubb,
-                                                  lbar[s], kbar1[s], kbar2[s], taubar[s], EI, GJ)
-            for m in range(3):
-                K[m, ll] = gea[m].imag / h
-                K[3 + m, ll] = geb[m].imag / h
-            K[6, ll] = gta.imag / h
-            K[7, ll] = gtb.imag / h
+            r = _bend_twist_core(add(ea, da), eb, tha, thb, tba, uba, tbb, ubb, lb_, k1_, k2_, tau_, EI, GJ)
+            _column(K, ll, r, h)
             if ll == 0:
-                for m in range(3):
-                    G[m] = gea[m].real
-                    G[3 + m] = geb[m].real
-                G[6] = gta.real
-                G[7] = gtb.real
+                _real_parts(G, r)
+        for ll in range(3):
+            db = (1j * h if ll == 0 else 0j, 1j * h if ll == 1 else 0j, 1j * h if ll == 2 else 0j)
+            r = _bend_twist_core(ea, add(eb, db), tha, thb, tba, uba, tbb, ubb, lb_, k1_, k2_, tau_, EI, GJ)
+            _column(K, 3 + ll, r, h)
+        r = _bend_twist_core(ea, eb, tha + 1j * h, thb, tba, uba, tbb, ubb, lb_, k1_, k2_, tau_, EI, GJ)
+        _column(K, 6, r, h)
+        r = _bend_twist_core(ea, eb, tha, thb + 1j * h, tba, uba, tbb, ubb, lb_, k1_, k2_, tau_, EI, GJ)
+        _column(K, 7, r, h)
         o = s * 121
         for k in range(11):
             gk = s1[k] * G[p1[k]] + s2[k] * G[p2[k]]
