@@ -52,6 +52,8 @@ class BorderedBanded:
         # dgbtrf storage: A[i, j] at ab[kl + ku + i - j, j], with kl extra rows for the fill
         self._band_pos = (self.kl + self.ku + r - c, c)
         self._ab_shape = (2 * self.kl + self.ku + 1, m)
+        # the same positions in the Fortran-ordered storage LAPACK takes, flat: one scatter, no copy by f2py
+        self._band_flat = self._band_pos[0] + self._ab_shape[0] * self._band_pos[1]
         bi = (rows < m) & (cols >= m)
         self._b_slots, self._b_pos = np.flatnonzero(bi), (rows[bi], cols[bi] - m)
         ci = (rows >= m) & (cols < m)
@@ -65,9 +67,9 @@ class BorderedBanded:
         """Factorise the matrix with CSC values ``data``; ``False`` when it is singular."""
         self.factorizations += 1
         m, k = self.m, self.n - self.m
-        ab = np.zeros(self._ab_shape)
-        ab[self._band_pos] = data[self._band_slots]
-        lu, piv, info = lapack.dgbtrf(ab, self.kl, self.ku)
+        ab = np.zeros(self._ab_shape, order="F")
+        ab.T.reshape(-1)[self._band_flat] = data[self._band_slots]  # ab.T is C-ordered: a view
+        lu, piv, info = lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=1)
         if info != 0:
             return False
         self._lu, self._piv = lu, piv
