@@ -536,10 +536,10 @@ class SwimmerDAE:
     def jacobian_data(self, y, yp):
         """``(dF/dy, dF/dyp)`` as CSC data arrays on :attr:`sparsity`."""
         self.njac += 1
-        if kernels.compiled():  # the same sums in the same order, without concatenating the parts
-            from .kernels.scatter import scatter_parts
+        if kernels.compiled():  # the same sums in the same order, without forming the values
+            from .kernels.assemble import jacobian_slots
 
-            J = scatter_parts(self._slot_all, 2 * self.nnz + 1, self._values(y, yp, parts=True))
+            J = jacobian_slots(self, y, yp)
         else:
             J = np.bincount(self._slot_all, weights=self._values(y, yp), minlength=2 * self.nnz + 1)
         return J[: self.nnz], J[self.nnz : 2 * self.nnz]

@@ -194,9 +194,10 @@ def test_prepare_compiles_every_kernel_a_run_calls_before_its_clock_starts():
 import dataclasses, json, numba
 from rodsim import kernels, preset, Numerics
 from rodsim.solve import run
-from rodsim.kernels import warmup, rod, drag, scatter, couple, sparse, guards, residual
+from rodsim.kernels import warmup, rod, drag, scatter, couple, sparse, guards, residual, assemble
 def sigs():
-    return {f"{m.__name__}.{k}": len(v.signatures) for m in (rod, drag, scatter, couple, sparse, guards, residual)
+    return {f"{m.__name__}.{k}": len(v.signatures) for m in (rod, drag, scatter, couple, sparse, guards, residual,
+                                                             assemble)
             for k, v in vars(m).items()
             if isinstance(v, numba.core.registry.CPUDispatcher)}
 first = warmup.prepare()
@@ -212,7 +213,8 @@ print(json.dumps([first, warmup.prepare(), before, sigs()]))
     assert before == after
     entries = {"rod.gradient", "rod.hessian", "drag.loads", "drag.node_jets", "drag.edge_jets", "scatter.scatter_times",
                "scatter.scatter_scaled", "couple.forces", "couple.force_jets", "sparse.pencil_matvec",
-               "guards.min_edge_cosine", "guards.largest_norms", "residual.rft_rows"}
+               "guards.min_edge_cosine", "guards.largest_norms", "residual.rft_rows",
+               "assemble.rft_jacobian"}
     assert {k.removeprefix("rodsim.kernels.") for k, n in before.items() if n > 0} >= entries  # what the solvers call
 
 

@@ -18,7 +18,7 @@ from .couple import forces as couple_forces
 from .drag import loads as drag_loads
 from .rod import gradient as rod_gradient
 
-__all__ = ["pairwise_sum", "rft_rows", "rft_residual"]
+__all__ = ["pairwise_sum", "unpack", "rft_rows", "rft_residual"]
 
 _BLOCK = 128  # NumPy's PW_BLOCKSIZE
 
@@ -95,14 +95,8 @@ def pairwise_sum(a):
 
 
 @jit
-def rft_rows(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, emask, zp, rho, zr, e0, tbar, ubar,
-             ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA, r):
-    """The shape and twist rows of the residual into ``r``; returns ``(X, dX, th, Xd, thd, Ft, Tt)``.
-
-    As :meth:`rodsim.swimmer.SwimmerDAE.unpack`, :func:`rodsim.hydro.rft.RFT.loads` (compiled) and
-    :func:`rodsim.rod.energy.forces` (compiled), then ``r[pos] = (F + Q - g)[2:]``, ``r[th] = (T - g)[1:]``;
-    ``Ft``, ``Tt`` (3,) the drag's total force and torque (pairwise sums, component by component).
-    """
+def unpack(y, yp, pos_idx, th_idx, xref, eps):
+    """``(X, dX, th, Xd, thd)`` of :meth:`rodsim.swimmer.SwimmerDAE.unpack` (the same products and sums)."""
     N = xref.shape[0]
     dX = np.zeros((N, 3))
     Xd = np.zeros((N, 3))
@@ -119,6 +113,20 @@ def rft_rows(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, emask
     for i in range(N):
         for m in range(3):
             X[i, m] = xref[i, m] + dX[i, m]
+    return X, dX, th, Xd, thd
+
+
+@jit
+def rft_rows(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, emask, zp, rho, zr, e0, tbar, ubar,
+             ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA, r):
+    """The shape and twist rows of the residual into ``r``; returns ``(X, dX, th, Xd, thd, Ft, Tt)``.
+
+    As :meth:`rodsim.swimmer.SwimmerDAE.unpack`, :func:`rodsim.hydro.rft.RFT.loads` (compiled) and
+    :func:`rodsim.rod.energy.forces` (compiled), then ``r[pos] = (F + Q - g)[2:]``, ``r[th] = (T - g)[1:]``;
+    ``Ft``, ``Tt`` (3,) the drag's total force and torque (pairwise sums, component by component).
+    """
+    N = xref.shape[0]
+    X, dX, th, Xd, thd = unpack(y, yp, pos_idx, th_idx, xref, eps)
     F, Q, T, S = drag_loads(X, Xd, thd, V, Om, wtm, wtp, wlm, wlp, emask, zp, rho, zr)
     g = rod_gradient(dX, th, e0, tbar, ubar, ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA)
     Qc = couple_forces(e0, tbar, dX, T)

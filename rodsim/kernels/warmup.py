@@ -38,6 +38,9 @@ def prepare() -> float:
     st = d.unpack(y, yp)  # the rod's forces also outside the residual's single call (fields, theory)
     energy.forces(d.ref, st.dX, st.th, np.zeros(d.N - 1))
     Jy, Jyp = d.jacobian_data(y, yp)
+    from .scatter import scatter_parts
+
+    scatter_parts(d._slot_all, 2 * d.nnz + 1, d._values(y, yp, parts=True))  # other models' Jacobians
     from ..steady.ida import csr_order
     from .sparse import pencil_matvec
 

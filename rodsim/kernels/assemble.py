@@ -1,0 +1,92 @@
+"""The swimmer's sparse Jacobian values in one compiled call, when its drag is the DAE's own RFT.
+
+:meth:`rodsim.swimmer.SwimmerDAE.jacobian_data` sums its entries into the CSC slots part by part
+(:meth:`~rodsim.swimmer.SwimmerDAE._values`: the rod's Hessian times ``-eps``, then each drag jet's
+gradient times its stencil's column scales, as many times as it feeds rows, then the border);
+through the Python layers that is ~0.3-0.7 ms a call on a few hundred nodes, as much as the
+Hessian's arithmetic. :func:`rft_jacobian` computes the same jets by the same kernels and adds
+the same products in the same order (:func:`jacobian_slots` says which parts, from
+:meth:`~rodsim.swimmer.SwimmerDAE._feeds`), so every slot gets the same sum; any other model goes
+through :func:`rodsim.kernels.scatter.scatter_parts`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._jit import jit
+from .couple import force_jets as couple_force_jets
+from .drag import edge_jets, node_jets
+from .residual import unpack
+from .rod import hessian
+from .scatter import scatter_parts, scatter_scaled, scatter_times
+
+__all__ = ["rft_jacobian", "jacobian_slots"]
+
+#: the parts' sources in :func:`rft_jacobian` (plan rows ``(source, component, repeats)``)
+_SOURCES = {"F": 0, "Tq": 1, "T": 2, "Qa": 3, "Qb": 4, "Tt": 5}
+
+
+@jit
+def rft_jacobian(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, emask, zp, rho, zr, e0, tbar, ubar,
+                 ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA, plan, nscale, escale, border, slots, size):
+    """The slot sums (``size``,) of ``dF/dy`` and ``dF/dyp`` (:meth:`rodsim.swimmer.SwimmerDAE.jacobian_data`)."""
+    X, dX, th, Xd, thd = unpack(y, yp, pos_idx, th_idx, xref, eps)
+    Fv, Fg, Qv, Qg = node_jets(X, Xd, V, Om, wtm, wtp, wlm, wlp, zp, rho)
+    Tv, Tg, Sv, Sg = edge_jets(X, thd, Om, zr, emask)
+    cv, cg = couple_force_jets(e0, tbar, dX, Tv, Tg)
+    _, ev = hessian(dX, th, e0, tbar, ubar, ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA)
+    out = np.zeros(size)
+    k = scatter_times(out, slots, 0, ev, -eps)
+    neg = np.empty(escale.shape[0])
+    for c in range(escale.shape[0]):
+        neg[c] = -escale[c]
+    for p in range(plan.shape[0]):
+        src, c, reps = plan[p, 0], plan[p, 1], plan[p, 2]
+        if src == 0:
+            k = scatter_scaled(out, slots, k, Fg[c], nscale, reps)
+        elif src == 1:
+            k = scatter_scaled(out, slots, k, Qg[c], nscale, reps)
+        elif src == 2:
+            k = scatter_scaled(out, slots, k, Tg, escale, reps)
+        elif src == 3:
+            k = scatter_scaled(out, slots, k, cg[c], neg, reps)
+        elif src == 4:
+            k = scatter_scaled(out, slots, k, cg[c], escale, reps)
+        else:
+            k = scatter_scaled(out, slots, k, Sg[c], escale, reps)
+    scatter_times(out, slots, k, border, 1.0)
+    return out
+
+
+def _plan(dae):
+    """The parts' order of :meth:`rodsim.swimmer.SwimmerDAE._values` as plan rows, once per DAE."""
+    plan = getattr(dae, "_assemble_plan", None)
+    if plan is None:
+        node, edge = dae._feeds()
+        plan = np.array([(_SOURCES[name], c, len(rows)) for (name, c), rows in node + edge], dtype=np.int64)
+        dae._assemble_plan = plan
+    return plan
+
+
+def jacobian_slots(dae, y, yp) -> np.ndarray:
+    """``np.bincount(dae._slot_all, weights=dae._values(y, yp), minlength=2 nnz + 1)``, the same sums in the same
+    order: :func:`rft_jacobian` for the DAE's own RFT, else :func:`rodsim.kernels.scatter.scatter_parts`."""
+    size = 2 * dae.nnz + 1
+    if not (dae._own_rft and np.isrealobj(y) and np.isrealobj(yp)):
+        return scatter_parts(dae._slot_all, size, dae._values(y, yp, parts=True))
+    from ..swimmer import State
+
+    y = np.array(y, dtype=float)  # writable copies: IDA's vectors are read-only (one kernel signature)
+    yp = np.zeros(dae.n) if yp is None else np.array(yp, dtype=float)
+    if dae._maps is None:
+        dae._maps = dae._stencil_maps()
+    (_, nscale, _), (_, escale, _) = dae._maps
+    V, Om, e, n, wrel = dae.kinematics_of(y[dae.kin_idx])
+    border = np.array(dae._border_entries(State(None, None, None, 0.0, 0.0, None, None, V, Om, e, n, wrel))[3],
+                      dtype=float)
+    hy = dae.hydro
+    return rft_jacobian(y, yp, dae.pos_idx, dae.th_idx, dae.ref.x, float(dae.eps), V, Om, *hy._weights(dae.N),
+                        float(hy.zeta_perp), float(hy.rho), float(hy.zeta_r), *dae.ref.kernel_args, _plan(dae),
+                        np.ascontiguousarray(nscale, dtype=float), np.ascontiguousarray(escale, dtype=float), border,
+                        dae._slot_all, size)
