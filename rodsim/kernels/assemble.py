@@ -79,6 +79,12 @@ def jacobian_slots(dae, y, yp) -> np.ndarray:
 
     y = np.array(y, dtype=float)  # writable copies: IDA's vectors are read-only (one kernel signature)
     yp = np.zeros(dae.n) if yp is None else np.array(yp, dtype=float)
+    # the same state asked again (measured: 4 of a default run's 31 Jacobians, the stability check's and
+    # the inextensible stage's at each level's steady state): the last sums, kept read-only
+    key = y.tobytes() + yp.tobytes()
+    memo = getattr(dae, "_jacobian_memo", None)
+    if memo is not None and memo[0] == key:
+        return memo[1]
     if dae._maps is None:
         dae._maps = dae._stencil_maps()
     (_, nscale, _), (_, escale, _) = dae._maps
@@ -86,7 +92,10 @@ def jacobian_slots(dae, y, yp) -> np.ndarray:
     border = np.array(dae._border_entries(State(None, None, None, 0.0, 0.0, None, None, V, Om, e, n, wrel))[3],
                       dtype=float)
     hy = dae.hydro
-    return rft_jacobian(y, yp, dae.pos_idx, dae.th_idx, dae.ref.x, float(dae.eps), V, Om, *hy._weights(dae.N),
-                        float(hy.zeta_perp), float(hy.rho), float(hy.zeta_r), *dae.ref.kernel_args, _plan(dae),
-                        np.ascontiguousarray(nscale, dtype=float), np.ascontiguousarray(escale, dtype=float), border,
-                        dae._slot_all, size)
+    J = rft_jacobian(y, yp, dae.pos_idx, dae.th_idx, dae.ref.x, float(dae.eps), V, Om, *hy._weights(dae.N),
+                     float(hy.zeta_perp), float(hy.rho), float(hy.zeta_r), *dae.ref.kernel_args, _plan(dae),
+                     np.ascontiguousarray(nscale, dtype=float), np.ascontiguousarray(escale, dtype=float), border,
+                     dae._slot_all, size)
+    J.flags.writeable = False  # callers read the values (every one copies what it keeps)
+    dae._jacobian_memo = (key, J)
+    return J
