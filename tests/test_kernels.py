@@ -140,6 +140,71 @@ def test_a_run_is_the_same_with_either_kernels():
     assert b.delta_U == pytest.approx(a.delta_U, rel=1e-8, abs=0)
 
 
+@needs_numba
+def test_pairwise_sum_is_numpys_sum_bit_for_bit():
+    # the drag totals inside the compiled residual: NumPy's pairwise summation (blocks of 128 with 8
+    # accumulators, halves above), whatever the length; spread magnitudes make any other order show
+    from rodsim.kernels.residual import pairwise_sum
+
+    rng = np.random.default_rng(3)
+    for n in list(range(0, 300)) + [511, 512, 513, 1000, 1539, 3074, 8193, 20001]:
+        a = rng.standard_normal(n) * 10.0 ** rng.uniform(-6, 6, n)
+        assert pairwise_sum(a) == np.sum(a), n
+
+
+@needs_numba
+@pytest.mark.parametrize("name,over,N", CASES)
+def test_single_call_residual_and_jacobian_equal_the_layered_ones_bit_for_bit(name, over, N):
+    # kernels.residual / kernels.assemble: the same kernels in the same order as the layered path
+    # (unpack, the drag model, the rod's forces; _values' parts scattered one by one), so the same digits
+    from rodsim.kernels.scatter import scatter_parts
+
+    sw = dataclasses.replace(preset(name), **over)
+    d, y, yp = _state(sw, N, 4, SHAPE)
+    with kernels.use("compiled"):
+        assert d._own_rft
+        r1, (Jy1, Jyp1) = d.residual(y, yp), d.jacobian_data(y, yp)
+        J = scatter_parts(d._slot_all, 2 * d.nnz + 1, d._values(y, yp, parts=True))
+        d._own_rft = False
+        try:
+            r2 = d.residual(y, yp)
+        finally:
+            d._own_rft = True
+        again = d.jacobian_data(y, yp)  # the same state again: the kept sums, read-only
+    assert np.array_equal(r1, r2)
+    assert np.array_equal(Jy1, J[: d.nnz]) and np.array_equal(Jyp1, J[d.nnz : 2 * d.nnz])
+    # and _values' parts are those its NumPy form concatenates
+    assert np.array_equal(J, np.bincount(d._slot_all, weights=d._values(y, yp), minlength=2 * d.nnz + 1))
+    assert np.array_equal(again[0], Jy1) and not again[0].flags.writeable
+
+
+@needs_numba
+@pytest.mark.parametrize("name,over,N", CASES[:3])
+def test_compiled_checks_of_the_ida_loop_equal_numpys_bit_for_bit(name, over, N):
+    # the pencil product J v (SciPy's CSR products), the edge turn and the shape rate (the stopping test)
+    from rodsim.kernels.sparse import pencil_matvec
+    from rodsim.steady import ida
+
+    sw = dataclasses.replace(preset(name), **over)
+    rng = np.random.default_rng(6)
+    for size in (1e-4, SHAPE, 0.3):
+        d, y, yp = _state(sw, N, int(rng.integers(100)), size)
+        Jy, Jyp = d.jacobian_data(y, yp)
+        A, B = d.matrix(Jy).tocsr(), d.matrix(Jyp).tocsr()
+        indptr, indices, perm = ida.csr_order(d.sparsity)
+        assert np.array_equal(indptr, A.indptr) and np.array_equal(indices, A.indices)
+        assert np.array_equal(Jy[perm], A.data) and np.array_equal(Jyp[perm], B.data)
+        v, cj = rng.standard_normal(d.n), float(10.0 ** rng.uniform(-3, 6))
+        out = np.empty(d.n)
+        pencil_matvec(indptr, indices, Jy[perm], Jyp[perm], v, cj, out)
+        assert np.array_equal(out, A @ v + cj * (B @ v))
+        got = {}
+        for kb in ("numpy", "compiled"):
+            with kernels.use(kb):
+                got[kb] = (ida.max_edge_turn(d, y), ida.shape_rate(d, y, yp, 2.5))
+        assert got["numpy"] == got["compiled"]
+
+
 def test_the_switch_names_the_variable_and_what_is_allowed():
     env = dict(os.environ, RODSIM_KERNELS="fortran")
     p = subprocess.run([sys.executable, "-c", "from rodsim import kernels; kernels.backend()"], env=env,

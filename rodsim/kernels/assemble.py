@@ -12,6 +12,8 @@ through :func:`rodsim.kernels.scatter.scatter_parts`.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
 from ._jit import jit
@@ -75,8 +77,6 @@ def jacobian_slots(dae, y, yp) -> np.ndarray:
     size = 2 * dae.nnz + 1
     if not (dae._own_rft and np.isrealobj(y) and np.isrealobj(yp)):
         return scatter_parts(dae._slot_all, size, dae._values(y, yp, parts=True))
-    from ..swimmer import State
-
     y = np.array(y, dtype=float)  # writable copies: IDA's vectors are read-only (one kernel signature)
     yp = np.zeros(dae.n) if yp is None else np.array(yp, dtype=float)
     # the same state asked again (measured: 4 of a default run's 31 Jacobians, the stability check's and
@@ -89,8 +89,7 @@ def jacobian_slots(dae, y, yp) -> np.ndarray:
         dae._maps = dae._stencil_maps()
     (_, nscale, _), (_, escale, _) = dae._maps
     V, Om, e, n, wrel = dae.kinematics_of(y[dae.kin_idx])
-    border = np.array(dae._border_entries(State(None, None, None, 0.0, 0.0, None, None, V, Om, e, n, wrel))[3],
-                      dtype=float)
+    border = np.array(dae._border_entries(SimpleNamespace(e=e, Omega=Om))[3], dtype=float)  # the fields it reads
     hy = dae.hydro
     J = rft_jacobian(y, yp, dae.pos_idx, dae.th_idx, dae.ref.x, float(dae.eps), V, Om, *hy._weights(dae.N),
                      float(hy.zeta_perp), float(hy.rho), float(hy.zeta_r), *dae.ref.kernel_args, _plan(dae),

@@ -11,6 +11,8 @@ the drag's totals are NumPy's pairwise sums (:func:`pairwise_sum`, NumPy's algor
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
 from ._jit import jit
@@ -145,9 +147,8 @@ def rft_rows(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, emask
 
 
 def rft_residual(dae, y, yp, r):
-    """:func:`rft_rows` for the DAE ``dae`` (its own RFT): ``(State, Ft, Tt)`` with the rows written into ``r``."""
-    from ..swimmer import State
-
+    """:func:`rft_rows` for the DAE ``dae`` (its own RFT): ``(st, Ft, Tt)`` with the rows written into ``r``;
+    ``st`` has the fields of :class:`rodsim.swimmer.State` (a namespace: this module does not import the DAE's)."""
     y = np.array(y, dtype=float)  # writable copies: IDA's vectors are read-only (one kernel signature)
     yp = np.zeros(dae.n) if yp is None else np.array(yp, dtype=float)
     V, Om, e, n, wrel = dae.kinematics_of(y[dae.kin_idx])
@@ -160,4 +161,5 @@ def rft_residual(dae, y, yp, r):
     else:
         U, w = float(y[dae.iU]), float(y[dae.iW])
     ed = np.asarray(yp[dae.ie], float) if dae.ie is not None else None
-    return State(X, dX, th, U, w, Xd, thd, V, Om, e, n, wrel, ed), Ft, Tt
+    st = SimpleNamespace(X=X, dX=dX, th=th, U=U, w=w, Xd=Xd, thd=thd, V=V, Omega=Om, e=e, n=n, omega_rel=wrel, ed=ed)
+    return st, Ft, Tt

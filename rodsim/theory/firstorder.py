@@ -36,6 +36,34 @@ __all__ = [
 
 
 # --- quadrature -----------------------------------------------------------------------------
+#: per order: Gauss-Legendre nodes and weights, and the reference panel's cumulative-integral rows
+#: times the inverse Vandermonde matrix (pure functions of the order, formed once a process; read-only)
+_RULES: dict = {}
+
+
+def _int_rows(x, q: int):
+    """``int_{-1}^{x} P_k`` for the Legendre polynomials ``k < q`` at the points ``x``, ``(len(x), q)``."""
+    out = np.empty((len(x), q))
+    for k in range(q):
+        c = np.zeros(q)
+        c[k] = 1.0
+        out[:, k] = _leg.legval(x, _leg.legint(c, lbnd=-1))
+    return out
+
+
+def _rule(order: int):
+    """``(x, w, Vinv, R Vinv)`` of :data:`_RULES` for ``order``."""
+    got = _RULES.get(order)
+    if got is None:
+        x, w = _leg.leggauss(order)
+        Vinv = np.linalg.inv(_leg.legvander(x, order - 1))
+        got = (x, w, Vinv, _int_rows(x, order) @ Vinv)
+        for a in got:
+            a.flags.writeable = False
+        _RULES[order] = got
+    return got
+
+
 class PanelGrid:
     """Composite Gauss-Legendre grid on ``[0, L]``: ``panels`` equal panels of ``order`` nodes.
 
@@ -48,24 +76,14 @@ class PanelGrid:
         if panels < 1 or order < 2:
             raise ValueError("panels >= 1 and order >= 2 required")
         self.L, self.panels, self.order = float(L), int(panels), int(order)
-        x, w = _leg.leggauss(order)
+        x, w, self._Vinv, RV = _rule(self.order)
         self.h = self.L / self.panels
         edges = np.linspace(0.0, self.L, self.panels + 1)
         self.edges = edges
         self.s = (edges[:-1, None] + 0.5 * (x[None, :] + 1.0) * self.h).ravel()
         self.w = np.tile(0.5 * self.h * w, self.panels)
         self._x = x
-        self._Vinv = np.linalg.inv(_leg.legvander(x, order - 1))
-        self._S = self._int_rows(x) @ self._Vinv * (0.5 * self.h)
-
-    def _int_rows(self, x):
-        q = self.order
-        out = np.empty((len(x), q))
-        for k in range(q):
-            c = np.zeros(q)
-            c[k] = 1.0
-            out[:, k] = _leg.legval(x, _leg.legint(c, lbnd=-1))
-        return out
+        self._S = RV * (0.5 * self.h)
 
     def _panels(self, f):
         f = np.asarray(f)
@@ -75,7 +93,7 @@ class PanelGrid:
         return np.tensordot(self.w, np.asarray(f), axes=(0, 0))
 
     def _offsets(self, fp):
-        tot = np.tensordot(0.5 * self.h * _leg.leggauss(self.order)[1], fp, axes=(0, 1))  # (P, ...)
+        tot = np.tensordot(0.5 * self.h * _rule(self.order)[1], fp, axes=(0, 1))  # (P, ...)
         off = np.cumsum(tot, axis=0) - tot
         return off
 
@@ -98,7 +116,7 @@ class PanelGrid:
     def cumint_at(self, f, t):
         fp = self._panels(f)
         p, x = self._locate(np.atleast_1d(t))
-        W = self._int_rows(x) @ self._Vinv * (0.5 * self.h)  # (m, q)
+        W = _int_rows(x, self.order) @ self._Vinv * (0.5 * self.h)  # (m, q)
         off = self._offsets(fp)
         return off[p] + np.einsum("mj,mj...->m...", W, fp[p])
 
