@@ -282,7 +282,7 @@ def guarded_residual(res, guard: dict, evaluate, recover=None) -> None:
         guard["bad"] = f"residual raised {type(e).__name__}: {e}"
         res[:] = 0.0
         return
-    if not np.all(np.isfinite(r)):
+    if not np.isfinite(r).all():
         guard["bad"] = "residual not finite"
         res[:] = 0.0
         return
@@ -297,7 +297,7 @@ def _guarded_jacobian(dae, guard: dict, yy, yyp, cj):
         guard["bad"] = f"Jacobian raised {type(e).__name__}: {e}"
         return None
     data = Jy + cj * Jyp
-    if not np.all(np.isfinite(data)):
+    if not np.isfinite(data).all():
         guard["bad"] = "Jacobian not finite"
         return None
     return Jy, Jyp, data
@@ -350,7 +350,7 @@ class BandedGMRES:
             zvec[:] = rvec
             return
         z = self.bb.solve(np.asarray(rvec))
-        if not np.all(np.isfinite(z)):
+        if not np.isfinite(z).all():
             self.guard["bad"] = "preconditioner solve not finite"
             zvec[:] = rvec
             return
@@ -561,7 +561,7 @@ def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, 
         t = float(np.atleast_1d(res.t)[-1])
         yy = np.atleast_2d(res.y)[-1]
         yyp = np.atleast_2d(res.yp)[-1]
-        if not (np.all(np.isfinite(yy)) and np.all(np.isfinite(yyp))):
+        if not (np.isfinite(yy).all() and np.isfinite(yyp).all()):
             out.status, out.message = DIVERGED, message("ida_not_finite", t=t * ts)
             break
         out.y, out.yp, out.t = yy.copy(), yyp.copy(), t

@@ -102,7 +102,7 @@ def newton_steady(dae, y0: np.ndarray, tol: float = 1e-12, max_iter: int = 30, r
         else:
             fresh = False
         d = lu.solve(-r)
-        if not np.all(np.isfinite(d)):
+        if not np.isfinite(d).all():
             if not fresh:  # a stale Jacobian's step: refresh it and try again from the same y
                 lu, step = None, math.inf
                 continue
@@ -229,7 +229,7 @@ def _newton_loop(dae, y, tol, max_iter, st, refresh, damped=False, balance=True)
                 return y, k, (False, float(np.max(np.abs(r))), "krylov_singular_local", {}, op)
         sc = _krylov.unknown_scales(dae, y)
         d, _ = _krylov.solve(op.matvec, -r, pre, LINEAR_RTOL, stats=st, scale=sc)
-        if not np.all(np.isfinite(d)):
+        if not np.isfinite(d).all():
             return y, k, (False, math.inf, "newton_not_finite", {}, op)
         if damped:
             # natural monotonicity (Deuflhard): the next simplified Newton step, P^{-1} r (P ~ J), must shrink
