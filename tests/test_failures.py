@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from conftest import rodsim_process
+from rodsim import kernels
 from rodsim.params import Numerics, preset
 from rodsim.rod import energy
 from rodsim.solve import run
@@ -193,6 +194,22 @@ def test_elastic_gradient_turning_nan_ends_diverged(monkeypatch, k):
         return g * math.nan if calls["n"] > k else g
 
     monkeypatch.setattr(energy, "gradient", gradient)
+    # with the compiled kernels the residual's rod rows come from one call that does not pass through
+    # energy.gradient (kernels.residual): the fault goes there, into the rows the gradient enters
+    if kernels.available():
+        from rodsim.kernels import residual as kres
+
+        orig_rows = kres.rft_residual
+
+        def rft_residual(dae, y, yp, r):
+            out = orig_rows(dae, y, yp, r)
+            calls["n"] += 1
+            if calls["n"] > k:
+                r[dae.pos_idx] = math.nan
+                r[dae.th_idx] = math.nan
+            return out
+
+        monkeypatch.setattr(kres, "rft_residual", rft_residual)
     with deadline(30):
         res = run(preset("abf"), Numerics(nodes=N))
     assert res.status in FAILED, res.message
@@ -213,6 +230,19 @@ def test_jacobian_turning_nan_ends_diverged(monkeypatch, k):
         return out
 
     monkeypatch.setattr(energy, "hessian_triplets", hessian_triplets)
+    # with the compiled kernels the Jacobian comes from one call that does not pass through
+    # energy.hessian_triplets (kernels.assemble): the fault goes there
+    if kernels.available():
+        from rodsim.kernels import assemble
+
+        orig_values = assemble.rft_jacobian
+
+        def rft_jacobian(*a):
+            J = orig_values(*a)
+            calls["n"] += 1
+            return J * math.nan if calls["n"] > k else J
+
+        monkeypatch.setattr(assemble, "rft_jacobian", rft_jacobian)
     with deadline(30):
         res = run(preset("abf"), Numerics(nodes=N))
     assert res.status in FAILED, res.message
