@@ -179,7 +179,7 @@ class SwimmerDAE:
         local = RFT(self.zperp, self.rho, self.zr, self.weights, head_radius=self.a, motor=self.mode == "motor",
                     motor_torque=self.sign_M)
         self.hydro = model_class(swimmer.hydrodynamics).build(swimmer, sc, local)
-        self._own_rft = self.hydro is local  # the model is the DAE's RFT: one compiled residual call
+        self._own_rft = local if self.hydro is local else None  # while it is the model: single compiled calls
 
     def _setup_unknowns(self, centred_end: bool):
         """Index maps of the shape unknowns and of the kinematic block (see the module docstring)."""
@@ -334,7 +334,7 @@ class SwimmerDAE:
     def residual(self, y, yp, out=None, drive=1.0):
         self.nres += 1
         r = np.empty(self.n) if out is None else out
-        if self._own_rft and np.isrealobj(y) and np.isrealobj(yp) and kernels.compiled():
+        if self.hydro is self._own_rft and np.isrealobj(y) and np.isrealobj(yp) and kernels.compiled():
             from .kernels.residual import rft_residual  # the rows below in one call, the same digits
 
             st, Ft, Tt = rft_residual(self, y, yp, r)

@@ -162,14 +162,15 @@ def test_single_call_residual_and_jacobian_equal_the_layered_ones_bit_for_bit(na
     sw = dataclasses.replace(preset(name), **over)
     d, y, yp = _state(sw, N, 4, SHAPE)
     with kernels.use("compiled"):
-        assert d._own_rft
+        own = d._own_rft
+        assert own is d.hydro
         r1, (Jy1, Jyp1) = d.residual(y, yp), d.jacobian_data(y, yp)
         J = scatter_parts(d._slot_all, 2 * d.nnz + 1, d._values(y, yp, parts=True))
-        d._own_rft = False
+        d._own_rft = None  # the layered path
         try:
             r2 = d.residual(y, yp)
         finally:
-            d._own_rft = True
+            d._own_rft = own
         again = d.jacobian_data(y, yp)  # the same state again: the kept sums, read-only
     assert np.array_equal(r1, r2)
     assert np.array_equal(Jy1, J[: d.nnz]) and np.array_equal(Jyp1, J[d.nnz : 2 * d.nnz])

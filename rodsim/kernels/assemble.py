@@ -75,7 +75,7 @@ def jacobian_slots(dae, y, yp) -> np.ndarray:
     """``np.bincount(dae._slot_all, weights=dae._values(y, yp), minlength=2 nnz + 1)``, the same sums in the same
     order: :func:`rft_jacobian` for the DAE's own RFT, else :func:`rodsim.kernels.scatter.scatter_parts`."""
     size = 2 * dae.nnz + 1
-    if not (dae._own_rft and np.isrealobj(y) and np.isrealobj(yp)):
+    if not (dae.hydro is dae._own_rft and np.isrealobj(y) and np.isrealobj(yp)):
         return scatter_parts(dae._slot_all, size, dae._values(y, yp, parts=True))
     y = np.array(y, dtype=float)  # writable copies: IDA's vectors are read-only (one kernel signature)
     yp = np.zeros(dae.n) if yp is None else np.array(yp, dtype=float)

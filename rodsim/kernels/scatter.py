@@ -24,7 +24,8 @@ def scatter_times(out, slots, offset, vals, c):
 
 @jit
 def scatter_scaled(out, slots, offset, g, scale, repeats):
-    """``(g * scale).ravel()`` (``g`` (n, k), ``scale`` (k,)) added ``repeats`` times in a row; returns the next offset."""
+    """``(g * scale).ravel()`` (``g`` (n, k), ``scale`` (k,)) added ``repeats`` times in a row; returns the
+    next offset."""
     for _ in range(repeats):
         for i in range(g.shape[0]):
             for k in range(g.shape[1]):
