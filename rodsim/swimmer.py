@@ -180,6 +180,7 @@ class SwimmerDAE:
         local = RFT(self.zperp, self.rho, self.zr, self.weights, head_radius=self.a, motor=self.mode == "motor",
                     motor_torque=self.sign_M)
         self.hydro = model_class(swimmer.hydrodynamics).build(swimmer, sc, local)
+        self._own_rft = local if self.hydro is local else None  # while it is the model: single compiled calls
 
     def _setup_unknowns(self, centred_end: bool):
         """Index maps of the shape unknowns and of the kinematic block (see the module docstring)."""
@@ -333,14 +334,16 @@ class SwimmerDAE:
 
     def residual(self, y, yp, out=None, drive=1.0):
         self.nres += 1
-        st = self.unpack(y, yp)
-        N = self.N
-        Fn, T, Ft, Tt = self.hydro.loads(st.X, st.Xd, st.thd, st.V, st.Omega)
-        # elastic forces, and the couples about the edge tangents working on the nodes (rod_energy.couple_gradient)
-        g, Q = rod_energy.forces(self.ref, st.dX, st.th, T)
         r = np.empty(self.n) if out is None else out
-        r[self.pos_idx] = (Fn + Q - g[: 3 * N].reshape(N, 3))[2:]
-        r[self.th_idx] = (T - g[3 * N :])[1:]
+        if self.hydro is self._own_rft and np.isrealobj(y) and np.isrealobj(yp) and kernels.compiled():
+            from .kernels.residual import rft_residual  # the rows below in one call, the same digits
+            st, Ft, Tt = rft_residual(self, y, yp, r)
+        else:
+            st, N = self.unpack(y, yp), self.N
+            Fn, T, Ft, Tt = self.hydro.loads(st.X, st.Xd, st.thd, st.V, st.Omega)
+            g, Q = rod_energy.forces(self.ref, st.dX, st.th, T)  # elastic forces; the couples on the nodes
+            r[self.pos_idx] = (Fn + Q - g[: 3 * N].reshape(N, 3))[2:]
+            r[self.th_idx] = (T - g[3 * N :])[1:]
         if not self.free:
             r[self.iU], r[self.iW] = self.balances(Ft[2], Tt[2], st.U, st.w, drive)
             return r
@@ -380,9 +383,11 @@ class SwimmerDAE:
         Node outputs ``("F", c)``, ``("Tq", c)``; edge outputs ``("T", 0)``, ``("Tt", c)``
         (:meth:`rodsim.hydro.base.HydroModel.jets`), in the fixed order of :meth:`_pattern` and :meth:`_values`.
         """
+        if getattr(self, "_feeds_memo", None) is not None:  # fixed per instance; built once (~70 us)
+            return self._feeds_memo
         N, f2f = self.N, self._full2free
         i, j = np.arange(N), np.arange(N - 1)
-        node, edge = [], []
+        node, edge = self._feeds_memo = [], []
         for c in range(3):
             rows = [f2f[3 * i + c]]
             if self.drag_rows[c] >= 0:
@@ -488,7 +493,8 @@ class SwimmerDAE:
         return np.concatenate(rows), np.concatenate(cols), np.concatenate(rate)
 
     def _values(self, y, yp, parts=False):
-        """Jacobian entries' values in the order of :meth:`_pattern` (``parts``: as the list of arrays that concatenate to them)."""
+        """Jacobian entries' values in the order of :meth:`_pattern` (``parts``: as ``(values, scale, repeats)``,
+        whose ``values * scale`` repeated concatenate to them: :func:`rodsim.kernels.scatter.scatter_parts`)."""
         st = self.unpack(y, yp)
         if self._maps is None:
             self._maps = self._stencil_maps()
@@ -499,14 +505,15 @@ class SwimmerDAE:
         (F, Tq), (T, Tt) = self.hydro.jets(st.X, st.Xd, st.thd, st.V, st.Omega)
         # elastic: -Hessian, columns scaled by eps; the couples' forces as jets over the drag stencils
         ev, Qb = rod_energy.force_jets(self.ref, st.dX, st.th, T)
-        vals = [-self.eps * ev]
-        out = {"F": F, "Tq": Tq, "T": (T,), "Tt": Tt, "Qb": Qb, "Qa": tuple(-q for q in Qb)}
+        vals = [(ev, -self.eps, 1)]
+        out = {"F": F, "Tq": Tq, "T": (T,), "Tt": Tt, "Qb": Qb, "Qa": Qb}  # Qa = -Qb: its scale negated
         for feeds, scale in ((node, nscale), (edge, escale)):
             for (name, c), rlist in feeds:
-                g = (out[name][c].g * scale).ravel()
-                vals.extend([g] * len(rlist))
-        vals.append(np.array(border, dtype=float))
-        return vals if parts else np.concatenate(vals)
+                vals.append((out[name][c].g, -scale if name == "Qa" else scale, len(rlist)))
+        vals.append((np.array(border, dtype=float), 1.0, 1))
+        if parts:
+            return vals
+        return np.concatenate([np.tile((v * s).ravel(), k) for v, s, k in vals])
 
     #: the Jacobian's pattern and slot maps per layout (read-only), once a process: 10-20 ms a build
     _PATTERNS: dict = {}
@@ -528,10 +535,9 @@ class SwimmerDAE:
     def jacobian_data(self, y, yp):
         """``(dF/dy, dF/dyp)`` as CSC data arrays on :attr:`sparsity`."""
         self.njac += 1
-        if kernels.compiled():  # the same sums in the same order, without concatenating the parts
-            from .kernels.scatter import scatter_parts
-
-            J = scatter_parts(self._slot_all, 2 * self.nnz + 1, self._values(y, yp, parts=True))
+        if kernels.compiled():  # the same sums in the same order, without forming the values
+            from .kernels.assemble import jacobian_slots
+            J = jacobian_slots(self, y, yp)
         else:
             J = np.bincount(self._slot_all, weights=self._values(y, yp), minlength=2 * self.nnz + 1)
         return J[: self.nnz], J[self.nnz : 2 * self.nnz]

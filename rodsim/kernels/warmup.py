@@ -33,5 +33,21 @@ def prepare() -> float:
     d = SwimmerDAE(preset("abf"), Numerics(nodes=12))
     y, yp = d.initial_state(), np.zeros(d.n)
     d.residual(y, yp)
-    d.jacobian_data(y, yp)
+    from ..rod import energy
+
+    st = d.unpack(y, yp)  # the rod's forces also outside the residual's single call (fields, theory)
+    energy.forces(d.ref, st.dX, st.th, np.zeros(d.N - 1))
+    Jy, Jyp = d.jacobian_data(y, yp)
+    from .scatter import scatter_parts
+
+    scatter_parts(d._slot_all, 2 * d.nnz + 1, d._values(y, yp, parts=True))  # other models' Jacobians
+    from ..steady.ida import csr_order
+    from .sparse import pencil_matvec
+
+    indptr, indices, perm = csr_order(d.sparsity)
+    pencil_matvec(indptr, indices, Jy[perm], Jyp[perm], y, 1.0, np.empty(d.n))
+    from ..steady.ida import max_edge_turn, shape_rate
+
+    max_edge_turn(d, y)
+    shape_rate(d, y, yp, 1.0)
     return time.perf_counter() - t0

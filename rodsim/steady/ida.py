@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import deadline as _deadline
+from .. import kernels as _kernels
 from ..hydro.base import OPERATOR, SPARSE
 from ..status import DIVERGED, NOT_STEADY, SOLVER_FAILED, STEADY, message
 from . import krylov as _krylov
@@ -236,7 +237,7 @@ def guarded_residual(res, guard: dict, evaluate, recover=None) -> None:
         guard["bad"] = f"residual raised {type(e).__name__}: {e}"
         res[:] = 0.0
         return
-    if not np.all(np.isfinite(r)):
+    if not np.isfinite(r).all():
         guard["bad"] = "residual not finite"
         res[:] = 0.0
         return
@@ -251,7 +252,7 @@ def _guarded_jacobian(dae, guard: dict, yy, yyp, cj):
         guard["bad"] = f"Jacobian raised {type(e).__name__}: {e}"
         return None
     data = Jy + cj * Jyp
-    if not np.all(np.isfinite(data)):
+    if not np.isfinite(data).all():
         guard["bad"] = "Jacobian not finite"
         return None
     return Jy, Jyp, data
@@ -273,7 +274,8 @@ class BandedGMRES:
     def __init__(self, dae, guard: dict, cnt: Counters, stopped):
         self.dae, self.guard, self.cnt, self.stopped = dae, guard, cnt, stopped
         self.bb = None
-        self.Jy = self.Jyp = None
+        self.Jy = self.Jyp = None  # CSR values (:func:`csr_order`) of the last setup's dF/dy, dF/dyp
+        self.csr = None
         self.ok = False
 
     def psetup(self, t, yy, yyp, res, cj):
@@ -284,7 +286,11 @@ class BandedGMRES:
             self.ok = False
             return
         Jy, Jyp, data = got
-        self.Jy, self.Jyp = dae.matrix(Jy).tocsr(), dae.matrix(Jyp).tocsr()
+        if self.csr is None:
+            self.csr = csr_order(dae.sparsity)
+        indptr, indices, perm = self.csr
+        # dae.matrix(J).tocsr() without the conversions: the same CSR arrays, so the same products
+        self.Jy, self.Jyp = Jy[perm], Jyp[perm]
         cnt.nlu += 1
         if self.bb is None:
             from ..linalg import BorderedBanded
@@ -299,7 +305,7 @@ class BandedGMRES:
             zvec[:] = rvec
             return
         z = self.bb.solve(np.asarray(rvec))
-        if not np.all(np.isfinite(z)):
+        if not np.isfinite(z).all():
             self.guard["bad"] = "preconditioner solve not finite"
             zvec[:] = rvec
             return
@@ -309,8 +315,21 @@ class BandedGMRES:
         if self.stopped() or self.Jy is None:
             Jv[:] = v
             return
-        v = np.asarray(v)
-        Jv[:] = self.Jy @ v + cj * (self.Jyp @ v)
+        v = np.array(v, dtype=float)  # a writable copy: IDA's vector is read-only (one kernel signature)
+        indptr, indices, _ = self.csr
+        if _kernels.compiled():
+            from ..kernels.sparse import pencil_matvec
+
+            out = np.empty(len(v))
+            pencil_matvec(indptr, indices, self.Jy, self.Jyp, v, float(cj), out)
+            Jv[:] = out
+            return
+        import scipy.sparse as sp
+
+        n = len(v)
+        A = sp.csr_matrix((self.Jy, indices, indptr), shape=(n, n))
+        B = sp.csr_matrix((self.Jyp, indices, indptr), shape=(n, n))
+        Jv[:] = A @ v + cj * (B @ v)
 
     def callbacks(self):
         """scikit-sundae's ``(precond, jactimes)`` of this object."""
@@ -319,12 +338,26 @@ class BandedGMRES:
         return sun.ida.IDAPrecond(self.psetup, self.psolve), sun.ida.IDAJacTimes(None, self.jvsolve)
 
 
+def csr_order(pattern):
+    """``(indptr, indices, perm)``: the CSR arrays of the CSC ``pattern`` and the order of its values,
+    ``csc.tocsr().data == csc.data[perm]`` (rows' columns sorted, as SciPy's conversion leaves them)."""
+    m = pattern.copy()
+    m.data = np.arange(m.nnz, dtype=float)  # exact below 2^53
+    c = m.tocsr()
+    return c.indptr.copy(), c.indices.copy(), c.data.astype(np.int64)
+
+
 def max_edge_turn(dae, y) -> float:
     """Largest angle between an edge and its reference tangent.
 
     The reference director is the parallel transport from the reference tangent,
     singular when an edge points backwards (``1 + t . tbar -> 0``).
     """
+    if _kernels.compiled() and getattr(type(dae).unpack, "__qualname__", "") == "SwimmerDAE.unpack":
+        from ..kernels.guards import min_edge_cosine  # the same digits in one pass (after every IDA step)
+
+        c = min_edge_cosine(dae.ref.x, dae.ref.tbar, np.array(y, dtype=float), dae.pos_idx, float(dae.eps))
+        return float(np.arccos(np.clip(c, -1.0, 1.0)))
     X = dae.unpack(y).X
     e = np.diff(X, axis=0)
     c = np.sum(e * dae.ref.tbar, axis=1) / np.linalg.norm(e, axis=1)
@@ -336,10 +369,15 @@ def shape_rate(dae, y, yp, t_relax: float) -> float:
 
     The outer ghost node beyond the free end is algebraic: IDA's rate for it means nothing.
     """
-    q = y[dae.drag_pos_idx]
-    qd = yp[dae.drag_pos_idx]
-    qn = np.sqrt(np.sum(q * q, axis=1)).max()
-    qdn = np.sqrt(np.sum(qd * qd, axis=1)).max()
+    if _kernels.compiled():  # the same digits in one pass (after every IDA step)
+        from ..kernels.guards import largest_norms
+
+        qn, qdn = largest_norms(np.array(y, dtype=float), np.array(yp, dtype=float), dae.drag_pos_idx)
+    else:
+        q = y[dae.drag_pos_idx]
+        qd = yp[dae.drag_pos_idx]
+        qn = np.sqrt(np.sum(q * q, axis=1)).max()
+        qdn = np.sqrt(np.sum(qd * qd, axis=1)).max()
     if qn == 0.0:
         return math.inf
     return float(qdn * t_relax / qn)
@@ -477,7 +515,7 @@ def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, 
         t = float(np.atleast_1d(res.t)[-1])
         yy = np.atleast_2d(res.y)[-1]
         yyp = np.atleast_2d(res.yp)[-1]
-        if not (np.all(np.isfinite(yy)) and np.all(np.isfinite(yyp))):
+        if not (np.isfinite(yy).all() and np.isfinite(yyp).all()):
             out.status, out.message = DIVERGED, message("ida_not_finite", t=t * ts)
             break
         out.y, out.yp, out.t = yy.copy(), yyp.copy(), t
