@@ -15,7 +15,7 @@ import scipy.sparse as sp
 
 from .rod import energy as rod_energy
 
-__all__ = ["JacobianOperator", "pattern_slots"]
+__all__ = ["JacobianOperator", "pattern_slots", "csr_order"]
 
 
 class JacobianOperator:
@@ -119,9 +119,9 @@ def pattern_slots(rows, cols, rate, n: int):
     """The CSC pattern of the DAE's Jacobian and each entry's slot (:meth:`rodsim.swimmer.SwimmerDAE._pattern`).
 
     ``rows, cols, rate``: every entry in the fixed order of the values (``-1``: clamped, dropped;
-    ``rate``: an entry of dF/dyp). Returns ``(keep, nnz, slot_y, slot_yp, rate, slot_all, sparsity)``
+    ``rate``: an entry of dF/dyp). Returns ``(keep, nnz, slot_y, slot_yp, rate, slot_all, sparsity, csr)``
     (read-only arrays): one scatter fills both matrices, dF/dy in slots ``[0, nnz)``, dF/dyp in
-    ``[nnz, 2 nnz)``, dropped entries in slot ``2 nnz``.
+    ``[nnz, 2 nnz)``, dropped entries in slot ``2 nnz``; ``csr``: :func:`csr_order` of the pattern.
     """
     keep = (rows >= 0) & (cols >= 0)
     rows, cols, rate = rows[keep], cols[keep], rate[keep]
@@ -137,7 +137,17 @@ def pattern_slots(rows, cols, rate, n: int):
     sparsity.indices = sparsity.indices.astype(np.int32)
     sparsity.indptr = sparsity.indptr.astype(np.int32)
     out = (keep, nnz, inv[~rate], inv[rate], rate, slot_all)
-    for a in out:
+    csr = csr_order(sparsity)
+    for a in out + csr:
         if isinstance(a, np.ndarray):
             a.flags.writeable = False
-    return out + (sparsity,)
+    return out + (sparsity, csr)
+
+
+def csr_order(pattern):
+    """``(indptr, indices, perm)``: the CSR arrays of the CSC ``pattern`` and the order of its values,
+    ``csc.tocsr().data == csc.data[perm]`` (rows' columns sorted, as SciPy's conversion leaves them)."""
+    m = pattern.copy()
+    m.data = np.arange(m.nnz, dtype=float)  # exact below 2^53
+    c = m.tocsr()
+    return c.indptr.copy(), c.indices.copy(), c.data.astype(np.int64)

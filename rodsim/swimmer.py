@@ -337,7 +337,7 @@ class SwimmerDAE:
         r = np.empty(self.n) if out is None else out
         if self.hydro is self._own_rft and np.isrealobj(y) and np.isrealobj(yp) and kernels.compiled():
             from .kernels.residual import rft_residual  # the rows below in one call, the same digits
-            st, Ft, Tt = rft_residual(self, y, yp, r)
+            st, Ft, Tt = rft_residual(self, y, yp, r, self.kinematics_of(y[self.kin_idx]))
         else:
             st, N = self.unpack(y, yp), self.N
             Fn, T, Ft, Tt = self.hydro.loads(st.X, st.Xd, st.thd, st.V, st.Omega)
@@ -529,7 +529,7 @@ class SwimmerDAE:
             if len(SwimmerDAE._PATTERNS) >= SwimmerDAE._PATTERNS_MAX:
                 SwimmerDAE._PATTERNS.pop(next(iter(SwimmerDAE._PATTERNS)))
             SwimmerDAE._PATTERNS[key] = got
-        self._keep, self.nnz, self._slot_y, self._slot_yp, self._rate, self._slot_all, sparsity = got
+        self._keep, self.nnz, self._slot_y, self._slot_yp, self._rate, self._slot_all, sparsity, self.csr = got
         self.sparsity = sparsity.copy()
 
     def jacobian_data(self, y, yp):

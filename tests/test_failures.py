@@ -201,8 +201,8 @@ def test_elastic_gradient_turning_nan_ends_diverged(monkeypatch, k):
 
         orig_rows = kres.rft_residual
 
-        def rft_residual(dae, y, yp, r):
-            out = orig_rows(dae, y, yp, r)
+        def rft_residual(dae, y, yp, r, *kin):
+            out = orig_rows(dae, y, yp, r, *kin)
             calls["n"] += 1
             if calls["n"] > k:
                 r[dae.pos_idx] = math.nan

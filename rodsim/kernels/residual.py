@@ -146,12 +146,13 @@ def rft_rows(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, emask
     return X, dX, th, Xd, thd, Ft, Tt
 
 
-def rft_residual(dae, y, yp, r):
-    """:func:`rft_rows` for the DAE ``dae`` (its own RFT): ``(st, Ft, Tt)`` with the rows written into ``r``;
-    ``st`` has the fields of :class:`rodsim.swimmer.State` (a namespace: this module does not import the DAE's)."""
+def rft_residual(dae, y, yp, r, kin):
+    """:func:`rft_rows` for the DAE ``dae`` (its own RFT) at the kinematics ``kin`` (``dae.kinematics_of``):
+    ``(st, Ft, Tt)`` with the rows written into ``r``; ``st`` has the fields of :class:`rodsim.swimmer.State`
+    (a namespace: this module does not import the DAE's)."""
     y = np.array(y, dtype=float)  # writable copies: IDA's vectors are read-only (one kernel signature)
     yp = np.zeros(dae.n) if yp is None else np.array(yp, dtype=float)
-    V, Om, e, n, wrel = dae.kinematics_of(y[dae.kin_idx])
+    V, Om, e, n, wrel = kin
     hy = dae.hydro
     X, dX, th, Xd, thd, Ft, Tt = rft_rows(y, yp, dae.pos_idx, dae.th_idx, dae.ref.x, float(dae.eps), V, Om,
                                           *hy._weights(dae.N), float(hy.zeta_perp), float(hy.rho),

@@ -41,13 +41,12 @@ def prepare() -> float:
     from .scatter import scatter_parts
 
     scatter_parts(d._slot_all, 2 * d.nnz + 1, d._values(y, yp, parts=True))  # other models' Jacobians
-    from ..steady.ida import csr_order
+    from .guards import largest_norms, min_edge_cosine
     from .sparse import pencil_matvec
 
-    indptr, indices, perm = csr_order(d.sparsity)
+    # IDA's J v, edge-turn and shape-rate checks (rodsim.steady.ida), with the arguments it passes
+    indptr, indices, perm = d.csr
     pencil_matvec(indptr, indices, Jy[perm], Jyp[perm], y, 1.0, np.empty(d.n))
-    from ..steady.ida import max_edge_turn, shape_rate
-
-    max_edge_turn(d, y)
-    shape_rate(d, y, yp, 1.0)
+    min_edge_cosine(d.ref.x, d.ref.tbar, np.array(y, dtype=float), d.pos_idx, float(d.eps))
+    largest_norms(np.array(y, dtype=float), np.array(yp, dtype=float), d.drag_pos_idx)
     return time.perf_counter() - t0

@@ -32,6 +32,7 @@ import numpy as np
 from .. import deadline as _deadline
 from .. import kernels as _kernels
 from ..hydro.base import OPERATOR, SPARSE
+from ..jacobian import csr_order  # noqa: F401 - kept importable here (the pattern's CSR order: dae.csr)
 from ..status import DIVERGED, NOT_STEADY, SOLVER_FAILED, STEADY, message
 from . import krylov as _krylov
 from .newton import NewtonResult, newton_steady, succeeded
@@ -274,8 +275,7 @@ class BandedGMRES:
     def __init__(self, dae, guard: dict, cnt: Counters, stopped):
         self.dae, self.guard, self.cnt, self.stopped = dae, guard, cnt, stopped
         self.bb = None
-        self.Jy = self.Jyp = None  # CSR values (:func:`csr_order`) of the last setup's dF/dy, dF/dyp
-        self.csr = None
+        self.Jy = self.Jyp = None  # the last setup's dF/dy, dF/dyp as CSR values (in ``dae.csr``'s order)
         self.ok = False
 
     def psetup(self, t, yy, yyp, res, cj):
@@ -286,9 +286,7 @@ class BandedGMRES:
             self.ok = False
             return
         Jy, Jyp, data = got
-        if self.csr is None:
-            self.csr = csr_order(dae.sparsity)
-        indptr, indices, perm = self.csr
+        indptr, indices, perm = dae.csr
         # dae.matrix(J).tocsr() without the conversions: the same CSR arrays, so the same products
         self.Jy, self.Jyp = Jy[perm], Jyp[perm]
         cnt.nlu += 1
@@ -316,7 +314,7 @@ class BandedGMRES:
             Jv[:] = v
             return
         v = np.array(v, dtype=float)  # a writable copy: IDA's vector is read-only (one kernel signature)
-        indptr, indices, _ = self.csr
+        indptr, indices, _ = self.dae.csr
         if _kernels.compiled():
             from ..kernels.sparse import pencil_matvec
 
@@ -336,15 +334,6 @@ class BandedGMRES:
         import sksundae as sun
 
         return sun.ida.IDAPrecond(self.psetup, self.psolve), sun.ida.IDAJacTimes(None, self.jvsolve)
-
-
-def csr_order(pattern):
-    """``(indptr, indices, perm)``: the CSR arrays of the CSC ``pattern`` and the order of its values,
-    ``csc.tocsr().data == csc.data[perm]`` (rows' columns sorted, as SciPy's conversion leaves them)."""
-    m = pattern.copy()
-    m.data = np.arange(m.nnz, dtype=float)  # exact below 2^53
-    c = m.tocsr()
-    return c.indptr.copy(), c.indices.copy(), c.data.astype(np.int64)
 
 
 def max_edge_turn(dae, y) -> float:
