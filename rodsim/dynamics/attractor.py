@@ -30,15 +30,17 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from .. import deadline as _deadline
 from ..status import ATTRACTORS, PERIODIC, SELF_CONTACT, STEADY, UNSETTLED, message
 from ..steady.extrapolate import combine, interpolate_state
 from ..steady.newton import newton_steady
+from . import extrapolation as _x
 from .mode import start_state, unstable_mode
 from .trajectory import SAMPLES_PER_PERIOD, START_FRACTION, follow
 
-__all__ = ["Attractor", "find_attractor", "budgeted", "ATTRACTOR_RTOL", "RTOL_REFINE", "QUANTITIES", "KINDS"]
+__all__ = ["Attractor", "find_attractor", "budgeted", "level_start", "ATTRACTOR_RTOL", "RTOL_REFINE", "QUANTITIES", "KINDS"]
 
 #: IDA's relative tolerance on the attractor (its absolute one: this times the motion's size)
 ATTRACTOR_RTOL = 1e-6
@@ -318,7 +320,7 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
                 d1, la1, star1 = per_level[-2][0], per_level[-2][1], stars[-2]
                 dev1 = interpolate_state(d1, la1.y_cross, d) - interpolate_state(d1, star1, d)
                 dev = dev + (dev - dev1) / 2.0**LEVEL_ORDER
-            y0 = nr.y + dev
+            y0 = level_start(prev_dae, prev_la.y_cross, prev_star, d, nr.y, dev)
             la = follow(d, numerics, nr.y, y0, sigma=mode.lam.real, period=prev_la.last_cycle.period,
                         deadline=deadline, rtol=rtol, linear_start=False, keep_last=False, on_cycle=on_cycle,
                         plane=base.plane, multiplier_prior=base.multiplier)
@@ -357,6 +359,22 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
     return Attractor(PERIODIC, msg, values=values, error_estimate=err, error_terms=terms, cycles=len(base.cycles),
                      levels=tuple(recs), mode=mrec, frames=frames, wall_time_s=time.perf_counter() - t0,
                      complete=complete, y_cross=base.y_cross)
+
+
+def level_start(coarse, y_cross, y_star_c, fine, y_star_f, dev) -> np.ndarray:
+    """A refined level's start: its steady state ``y_star_f`` plus the deviation ``dev`` (the coarser orbit's at
+    the section, interpolated), each edge given its steady length times the coarser orbit's stretch there.
+
+    The deviation is a difference of positions; added to a steady state that differs from the interpolated
+    coarse one by the discretisation error (``O(h^2)``, ~1e-3 of an edge's direction), it stretches an edge
+    that the orbit has turned by ``theta`` by about that error times ``theta``. Measured on Salmonella 45 deg at
+    1.5 P_c (290 nodes, edges turned by up to 62 deg): 2.6e-3 against the orbit's own 1.4e-6, a stiff
+    stretching transient on which IDA's corrector failed at t = 0 with the stored Jacobian (the refined level,
+    hence the error bars, were lost); with the lengths set, the level started and converged in 7 cycles.
+    """
+    ratio_c = _x.edge_lengths(coarse, y_cross) / _x.edge_lengths(coarse, y_star_c)
+    ratio = CubicSpline(np.arange(coarse.N - 1) * coarse.h, ratio_c)(np.arange(fine.N - 1) * fine.h)
+    return _x.with_edge_lengths(fine, np.asarray(y_star_f, float) + dev, _x.edge_lengths(fine, y_star_f) * ratio)
 
 
 def _combine(per_level, vals0, tight):

@@ -35,7 +35,8 @@ import math
 
 import numpy as np
 
-__all__ = ["rre", "jump_factor", "landau_amplitude", "scale_deviation", "keep_edge_lengths", "LINEAR_BAND", "JUMP_MAX",
+__all__ = ["rre", "jump_factor", "landau_amplitude", "scale_deviation", "keep_edge_lengths", "edge_lengths",
+           "with_edge_lengths", "LINEAR_BAND", "JUMP_MAX",
            "RRE_AMPLITUDE_BAND", "RRE_RANK", "NONLINEAR_BAND"]
 
 #: the growth is linear while the per-cycle rate is within this fraction of Re lambda
@@ -156,10 +157,19 @@ def scale_deviation(dae, y_star, y, factor: float) -> np.ndarray:
     return _rebuild(dae, kin, X[0], rot * l[:, None], th_s + factor * (th - th_s))
 
 
-def keep_edge_lengths(dae, y, y_lengths) -> np.ndarray:
-    """``y`` with each edge rescaled to its length in ``y_lengths`` (directions and twists kept)."""
+def edge_lengths(dae, y) -> np.ndarray:
+    """The lengths of the rod's ``N - 1`` edges in ``y`` (scaled units)."""
+    return np.linalg.norm(_edges(dae, y)[1], axis=1)
+
+
+def with_edge_lengths(dae, y, lengths) -> np.ndarray:
+    """``y`` with each edge rescaled to ``lengths`` (directions, twists and the kinematic block kept)."""
     X, e = _edges(dae, y)
-    _, el = _edges(dae, y_lengths)
-    l = np.linalg.norm(el, axis=1)
+    l = np.asarray(lengths, float)
     return _rebuild(dae, np.asarray(y, float)[dae.kin_idx], X[0], e / np.linalg.norm(e, axis=1)[:, None] * l[:, None],
                     dae.unpack(y).th)
+
+
+def keep_edge_lengths(dae, y, y_lengths) -> np.ndarray:
+    """``y`` with each edge rescaled to its length in ``y_lengths`` (directions and twists kept)."""
+    return with_edge_lengths(dae, y, edge_lengths(dae, y_lengths))

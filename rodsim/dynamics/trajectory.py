@@ -143,20 +143,26 @@ def _shape(dae, y):
 def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadline: float, rtol: float,
            linear_start: bool = True, max_cycles: int = MAX_CYCLES, keep_last: bool = True,
            policy: str = "auto", on_cycle=None, plane=None, multiplier_prior: float = math.nan) -> LevelAttractor:
-    """:func:`_follow`, once more with the stored-Jacobian Newton when IDA stops before the first cycle.
+    """:func:`_follow`, once more with the other Newton policy when IDA stops before the first cycle.
 
-    Measured (abf, 6 intervals per turn, 1.2 P_c, a 50-node orbit of 0.3 L interpolated to 98 nodes):
-    with the current iterate's Jacobian IDA's corrector fails at the first sample (h -> 1e-11), with the
-    stored one it runs; the refined level of the error estimate starts from exactly such a state.
+    ``auto`` starts with the stored Jacobian, so its retry takes the iterate's, and the other way round.
+    Measured: (abf, 6 intervals per turn, 1.2 P_c, a 50-node orbit of 0.3 L interpolated to 98 nodes) with
+    the current iterate's Jacobian IDA's corrector failed at the first sample (h -> 1e-11), with the stored
+    one it ran; (Salmonella 45 deg, 1.5 P_c, the 146-node orbit of 0.5 L interpolated to 290 nodes without
+    :func:`~rodsim.dynamics.attractor.level_start`'s edge lengths: 2.6e-3 stretch) the stored one failed at
+    t = 0 and the iterate's ran. The retry had been with the stored Jacobian only, i.e. ``auto``'s own first
+    choice again.
     """
     out = _follow(dae, numerics, y_star, y_start, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
                   linear_start=linear_start, max_cycles=max_cycles, keep_last=keep_last, policy=policy,
                   on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior)
-    if out.ida_failed and not out.cycles and policy != "stored" and time.perf_counter() < deadline:
+    first = "stored" if policy == "auto" else policy
+    other = "iterate" if first == "stored" else "stored"
+    if out.ida_failed and not out.cycles and time.perf_counter() < deadline:
         again = _follow(dae, numerics, y_star, y_start, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
-                        linear_start=linear_start, max_cycles=max_cycles, keep_last=keep_last, policy="stored",
+                        linear_start=linear_start, max_cycles=max_cycles, keep_last=keep_last, policy=other,
                         on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior)
-        again.message += f" (retried with the stored Jacobian: {out.message})"
+        again.message += f" (retried with the {other} Jacobian: {out.message})"
         return again
     return out
 
