@@ -9,8 +9,9 @@ the attractor followed (rodsim.dynamics.find_attractor). Printed per case and fa
 order, the cycles and the wall time; with ``--levels`` the refined levels and the tolerance check too
 (error estimates: the columns ``err(...)``). The held rotating helix (``--case rotation``) adds the
 rotation rate at the preset's stiffness that gives that P (P = mu omega L^4/EI at fixed omega, EI
-scaled), the steady holding force and the attractor's mean holding force. ``--fit`` adds the bifurcation type: the squared amplitude against P - P_c (a
-supercritical Hopf: linear, through P_c).
+scaled), the steady holding force and the attractor's mean holding force. ``--fit`` adds the bifurcation type:
+the squared amplitude against P - P_c (a supercritical Hopf: linear, through P_c). ``--json FILE`` writes each
+attractor's record (its levels with their cycles and values, the error terms).
 
     python scripts/attractor_study.py --case abf --factors 1.05,1.1,1.2 [--levels] [--intervals-per-turn 24]
     cases: abf (axial, magnetic), abf-free, salmonella (motor), rotation (abf's helix, held, no head)
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 import os
 import time
@@ -109,6 +111,7 @@ def main():
     ap.add_argument("--alpha", type=float, default=None)
     ap.add_argument("--wall", type=float, default=1800.0, help="budget per attractor, s")
     ap.add_argument("--fit", action="store_true", help="the squared amplitude against P - P_c")
+    ap.add_argument("--json", default=None, help="write every attractor's record (levels, error terms) to this file")
     args = ap.parse_args()
     sw0, nu, nu1 = case_setup(args.case, args.alpha, args.intervals_per_turn)
     t0 = time.perf_counter()
@@ -122,7 +125,7 @@ def main():
           "amplitude/L U_mean[m/s] U_steady U_mean/U-1 delta_U_mean delta_U_first_order err(dU_mean) cycles wall[s] "
           "err(period) err(amplitude) err(U_mean) tilt_mean[deg] err(tilt) rotation_rate[rad/s] force_steady[N] "
           "force_mean[N] err(force_mean)")
-    rows = []
+    rows, records = [], []
     for f in [float(x) for x in args.factors.split(",")]:
         P = f * Pc
         d, y, st, ph = _at(sw0, P, nu1, ph)
@@ -147,6 +150,10 @@ def main():
               flush=True)
         if a.kind != "periodic":
             print(f"#   {a.message}")
+        records.append(dict(case=args.case, factor=f, P=P, P_c=Pc, U_steady=U, **a.to_dict()))
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(records, fh, indent=1, default=float)
     if args.fit:
         pts = [(r[1], r[8]) for r in rows if r[8]]
         if len(pts) >= 2:

@@ -296,6 +296,11 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
     per_level = [(dae, base, vals0)]
     stars = [np.asarray(y_star, float)]
     notes = []
+    # every level at the base orbit's tolerance (tightened there, 2.4) or tighter: the tolerance check measures the
+    # time error at the base's, so a looser refined level would carry an error that no term counts (measured:
+    # abf 1.2 P_c, the 770-node level accepted at 1e-6 against the base's 1.65e-7; Salmonella 45 deg 1.5 P_c the
+    # refined levels at 1e-6 against 1e-8)
+    r_base = base.rtol_used if math.isfinite(base.rtol_used) else rtol
     if levels and numerics.extrapolate:
         Ns = numerics.level_nodes(swimmer)
         prev_dae, prev_la, prev_star = dae, base, np.asarray(y_star, float)
@@ -322,7 +327,7 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
                 dev = dev + (dev - dev1) / 2.0**LEVEL_ORDER
             y0 = level_start(prev_dae, prev_la.y_cross, prev_star, d, nr.y, dev)
             la = follow(d, numerics, nr.y, y0, sigma=mode.lam.real, period=prev_la.last_cycle.period,
-                        deadline=deadline, rtol=rtol, linear_start=False, keep_last=False, on_cycle=on_cycle,
+                        deadline=deadline, rtol=min(rtol, r_base), linear_start=False, keep_last=False, on_cycle=on_cycle,
                         plane=base.plane, multiplier_prior=base.multiplier)
             v = _level_values(d, la) if la.kind == PERIODIC else None
             recs.append(_level_record(d, la, v, "level"))
@@ -335,7 +340,6 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
     # the time tolerance: the base orbit again at rtol / RTOL_REFINE
     tight = None
     if levels and time.perf_counter() < deadline:
-        r_base = base.rtol_used if math.isfinite(base.rtol_used) else rtol
         lt = follow(dae, numerics, y_star, base.y_cross, sigma=mode.lam.real, period=base.last_cycle.period,
                     deadline=deadline, rtol=r_base / RTOL_REFINE, linear_start=False, keep_last=False,
                     on_cycle=on_cycle, plane=base.plane, multiplier_prior=base.multiplier)
