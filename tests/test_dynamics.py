@@ -346,3 +346,30 @@ def test_an_unstable_run_is_followed_to_its_attractor_within_its_budget():
     assert abs(m["frequency"] - abs(r.stability["growth_frequency"])) <= m["eigenvalue_error"]
     d = r.to_dict()
     assert d["attractor"] == a["attractor"] and d["cycles"] == a["cycles"] and d["self_contact"] is False
+
+
+def test_the_lab_rate_error_is_at_least_that_of_its_two_parts():
+    """lab_rate = omega_mean + sense 2 pi/T: its own Richardson and tolerance terms can cancel where the parts' errors
+    do not (measured at abf 1.2 P_c against a 10x tighter run: own terms 0.0149 rad/s, actual 0.026 rad/s)."""
+    from types import SimpleNamespace
+
+    from rodsim.dynamics.attractor import QUANTITIES, _combine
+
+    T0, w0 = 3.0e-4, 21112.0
+
+    def level(dT):
+        # omega_mean's error cancels the period's in the lab rate to first order
+        v = {q: 1.0 for q in QUANTITIES}
+        v.update(period=T0 + dT, omega_mean=w0 - 2 * math.pi * dT / T0**2)
+        v["lab_rate"] = v["omega_mean"] - 2 * math.pi / v["period"]
+        return (None, SimpleNamespace(cycles=[]), v)
+
+    per_level = [level(16e-9), level(4e-9), level(1e-9)]  # second order in h: the levels terms vanish
+    vals0 = per_level[0][2]
+    tight = level(16e-9 + 1e-10)[2]  # the tolerance check moves both parts, not the lab rate
+    values, err, terms = _combine(per_level, vals0, tight)
+    own = terms["lab_rate"]["levels"] + terms["lab_rate"]["time_tolerance"] + terms["lab_rate"]["cycles"]
+    parts = err["omega_mean"] + 2 * math.pi * err["period"] / values["period"] ** 2
+    assert parts > 0
+    assert own < 1e-3 * parts  # the cancellation the rule guards against (own: second order in dT)
+    assert err["lab_rate"] == pytest.approx(parts, rel=1e-12, abs=0)

@@ -55,6 +55,8 @@ KINDS = ATTRACTORS
 #: order as the spacing halves; measured order 2: docs/attractor.md 3.1); False: the coarser orbit only
 START_PREDICTION = True
 LEVEL_ORDER = 2
+#: the second level's start scaled to the Landau amplitude at its own growth rate (:func:`landau_rescale`)
+LANDAU_LEVEL_START = True
 #: frames of the exported period (every other sample)
 EXPORT_STRIDE = 2
 
@@ -326,11 +328,14 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
                 dev1 = interpolate_state(d1, la1.y_cross, d) - interpolate_state(d1, star1, d)
                 dev = dev + (dev - dev1) / 2.0**LEVEL_ORDER
             y0 = level_start(prev_dae, prev_la.y_cross, prev_star, d, nr.y, dev)
+            scale = 1.0
+            if len(per_level) == 1 and LANDAU_LEVEL_START:
+                y0, scale = landau_rescale(d, nr.y, y0, mode.lam)
             la = follow(d, numerics, nr.y, y0, sigma=mode.lam.real, period=prev_la.last_cycle.period,
                         deadline=deadline, rtol=min(rtol, r_base), linear_start=False, keep_last=False, on_cycle=on_cycle,
                         plane=base.plane, multiplier_prior=base.multiplier)
             v = _level_values(d, la) if la.kind == PERIODIC else None
-            recs.append(_level_record(d, la, v, "level"))
+            recs.append(dict(_level_record(d, la, v, "level"), start_scale=scale))
             if la.kind != PERIODIC:
                 notes.append(f"level N = {N}: {la.kind} ({la.message})")
                 break
@@ -381,6 +386,27 @@ def level_start(coarse, y_cross, y_star_c, fine, y_star_f, dev) -> np.ndarray:
     return _x.with_edge_lengths(fine, np.asarray(y_star_f, float) + dev, _x.edge_lengths(fine, y_star_f) * ratio)
 
 
+def landau_rescale(fine, y_star_f, y0, lam_c: complex):
+    """``(y0 with its deviation from y_star_f scaled by f, f)``, ``f = sqrt(Re lambda_f / Re lambda_c)``: the
+    Landau amplitude ``A^2 = -Re lambda / c`` of the orbit at the fine level's growth rate ``lambda_f`` (its
+    unstable mode, refined from the coarse level's ``lam_c``), ``c`` taken as the coarse level's.
+
+    The second level has no order-2 prediction of its orbit (one coarser level only), and its orbit differs from
+    the coarser one mostly along the slowest multiplier, the amplitude's. Measured: abf 1.2 P_c, Re lambda
+    386/194 nodes 1.0407 (f = 1.0202) against the orbits' amplitude ratio 1.0242; Salmonella 45 deg 1.5 P_c,
+    290/146 nodes 1.0177 (f = 1.0088) against 1.0120: 74-83% of the step along the slow mode. ``f = 1`` when
+    either growth rate is not positive or the scaled orientation would leave its chart.
+    """
+    m = unstable_mode(fine, y_star_f, lam_c)
+    if not (m.lam.real > 0 and lam_c.real > 0):
+        return y0, 1.0
+    f = math.sqrt(m.lam.real / lam_c.real)
+    try:
+        return _x.scale_deviation(fine, y_star_f, y0, f), f
+    except ValueError:
+        return y0, 1.0
+
+
 def _combine(per_level, vals0, tight):
     """Values, error estimates and their terms from the levels' values, the tolerance check and the cycles."""
     values, err, terms = {}, {}, {}
@@ -399,4 +425,11 @@ def _combine(per_level, vals0, tight):
         values[q] = float(R)
         terms[q] = dict(levels=e_lv, time_tolerance=e_t, cycles=e_c)
         err[q] = None if (e_lv is None or e_t is None) else float(e_lv + e_t + e_c)
+    # the lab rate omega_mean + sense 2 pi/T is the small difference of two large rates: its own three terms can
+    # cancel where the errors of its parts do not, so it is at least the sum of its parts' estimates. Measured
+    # (abf 1.2 P_c, against a run with rtol, CYCLE_TOL and TAIL_TOL / 10: scripts/attractor_reference.py): its own
+    # terms 0.0149 rad/s against an actual difference of 0.026 rad/s
+    e_w, e_T, T = err.get("omega_mean"), err.get("period"), values.get("period")
+    if err.get("lab_rate") is not None and e_w is not None and e_T is not None and T:
+        err["lab_rate"] = max(err["lab_rate"], float(e_w + 2.0 * math.pi * e_T / T**2))
     return values, err, terms

@@ -1,0 +1,76 @@
+"""Do the attractor's error bars cover its actual error? The run against a tighter reference run (docs/attractor.md 2.7).
+
+Runs ``rodsim.run`` on a preset past its loss of stability twice: at the defaults, and with IDA's tolerance on the
+attractor and both cycle-acceptance tolerances (``CYCLE_TOL``, ``TAIL_TOL``) divided by ``--tighten`` (the same
+three resolutions). Prints, for each quantity, the default value with its error estimate and terms, the
+reference value, and ``|default - reference| / estimate`` (at most 1 for an honest bar, as far as the reference
+is better than the default; the resolution term is common to both and not tested here). CPU seconds of each run.
+
+    python scripts/attractor_reference.py --preset abf --torque 5.02e-15          # abf at 1.2 P_c
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import os
+import sys
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))  # this tree's rodsim
+
+import rodsim  # noqa: E402
+import rodsim.dynamics as D  # noqa: E402
+from rodsim.dynamics import attractor as A  # noqa: E402
+from rodsim.dynamics import trajectory as T  # noqa: E402
+from rodsim.params import Numerics  # noqa: E402
+
+QUANTITIES = ("period", "U_mean", "delta_U_mean", "amplitude", "omega_mean", "lab_rate")
+
+
+def _run(sw, tighten: float):
+    find = A.find_attractor
+    saved = (T.CYCLE_TOL, T.TAIL_TOL, D.find_attractor)
+    if tighten != 1.0:
+        T.CYCLE_TOL, T.TAIL_TOL = T.CYCLE_TOL / tighten, T.TAIL_TOL / tighten
+        D.find_attractor = functools.partial(find, rtol=A.ATTRACTOR_RTOL / tighten)
+    try:
+        c0 = time.process_time()
+        r = rodsim.run(sw, Numerics())
+        return r, time.process_time() - c0
+    finally:
+        T.CYCLE_TOL, T.TAIL_TOL, D.find_attractor = saved
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--preset", default="abf")
+    ap.add_argument("--torque", type=float, default=5.02e-15)
+    ap.add_argument("--tighten", type=float, default=10.0)
+    args = ap.parse_args()
+    sw = rodsim.preset(args.preset, torque=args.torque)
+    runs = []
+    for k in (1.0, args.tighten):
+        r, cpu = _run(sw, k)
+        a = r.attractor or {}
+        lv = " / ".join(f"{x['nodes']}: {x['cycles']}" for x in a.get("levels", []))
+        print(f"# tighten {k:g}: {r.status}, attractor {a.get('attractor')}, cpu {cpu:.1f} s, cycles per level {lv}",
+              flush=True)
+        runs.append(a)
+    a, ref = runs
+    print("# quantity default +- estimate (levels, time_tolerance, cycles) reference |default-reference|/estimate")
+    for q in QUANTITIES:
+        v, e, t, w = a.get(q), (a.get("error_estimate") or {}).get(q), (a.get("error_terms") or {}).get(q), ref.get(q)
+        if v is None or w is None:
+            print(q, v, w)
+            continue
+        parts = ", ".join(f"{t[k]:.3g}" if t and t.get(k) is not None else "nan"
+                          for k in ("levels", "time_tolerance", "cycles"))
+        ratio = abs(v - w) / e if e else float("nan")
+        print(f"{q} {v:.10g} +- {e:.3g} ({parts}) {w:.10g} {ratio:.3g}")
+
+
+if __name__ == "__main__":
+    main()
