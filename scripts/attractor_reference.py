@@ -7,6 +7,7 @@ reference value, and ``|default - reference| / estimate`` (at most 1 for an hone
 is better than the default; the resolution term is common to both and not tested here). CPU seconds of each run.
 
     python scripts/attractor_reference.py --preset abf --torque 5.02e-15          # abf at 1.2 P_c
+    python scripts/attractor_reference.py --preset salmonella --P 1.13351         # Salmonella 45 deg at 1.5 P_c
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import rodsim.dynamics as D  # noqa: E402
 from rodsim.dynamics import attractor as A  # noqa: E402
 from rodsim.dynamics import trajectory as T  # noqa: E402
 from rodsim.params import Numerics  # noqa: E402
+from rodsim.steady.drive import scaled  # noqa: E402
 
 QUANTITIES = ("period", "U_mean", "delta_U_mean", "amplitude", "omega_mean", "lab_rate")
 
@@ -47,10 +49,15 @@ def _run(sw, tighten: float):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--preset", default="abf")
-    ap.add_argument("--torque", type=float, default=5.02e-15)
+    ap.add_argument("--torque", type=float, default=None, help="the preset's torque, N m (abf: 5.02e-15)")
+    ap.add_argument("--P", type=float, default=None, help="scale the bending stiffness to this P instead")
     ap.add_argument("--tighten", type=float, default=10.0)
     args = ap.parse_args()
-    sw = rodsim.preset(args.preset, torque=args.torque)
+    if args.torque is None and args.P is None and args.preset == "abf":
+        args.torque = 5.02e-15
+    sw = rodsim.preset(args.preset, **({} if args.torque is None else {"torque": args.torque}))
+    if args.P is not None:
+        sw = scaled(sw, args.P / sw.P)
     runs = []
     for k in (1.0, args.tighten):
         r, cpu = _run(sw, k)
