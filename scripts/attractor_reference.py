@@ -65,6 +65,10 @@ def main():
         lv = " / ".join(f"{x['nodes']}: {x['cycles']}" for x in a.get("levels", []))
         print(f"# tighten {k:g}: {r.status}, attractor {a.get('attractor')}, cpu {cpu:.1f} s, cycles per level {lv}",
               flush=True)
+        for x in a.get("levels", []):
+            print(f"#   {x['nodes']} {x['role']}: rtol {x['rtol']:.3g}, multiplier {x['multiplier']}, tail "
+                  f"{x['tail_factor']:.3g}, change {x['change']:.3g}, U_mean {x.get('U_mean')}, amplitude "
+                  f"{x.get('amplitude')}, period {x.get('period')}")
         runs.append(a)
     a, ref = runs
     print("# quantity default +- estimate (levels, time_tolerance, cycles) reference |default-reference|/estimate")

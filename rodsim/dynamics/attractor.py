@@ -40,7 +40,8 @@ from . import extrapolation as _x
 from .mode import start_state, unstable_mode
 from .trajectory import SAMPLES_PER_PERIOD, START_FRACTION, follow
 
-__all__ = ["Attractor", "find_attractor", "budgeted", "level_start", "ATTRACTOR_RTOL", "RTOL_REFINE", "QUANTITIES", "KINDS"]
+__all__ = ["Attractor", "find_attractor", "budgeted", "level_start", "landau_rescale", "hopf_multiplier",
+           "ATTRACTOR_RTOL", "RTOL_REFINE", "QUANTITIES", "KINDS"]
 
 #: IDA's relative tolerance on the attractor (its absolute one: this times the motion's size)
 ATTRACTOR_RTOL = 1e-6
@@ -257,16 +258,17 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
                 period_linear=period * sc.time if mode.is_complex else None, eigenvector_residual=mode.residual,
                 eigenvalue_error=mode.error * sc.rate)
     runs = []
+    mu_hopf = hopf_multiplier(mode.lam.real, period)
     if y_start is not None:
         la = follow(dae, numerics, y_star, y_start, sigma=mode.lam.real, period=period, deadline=deadline,
-                    rtol=rtol, linear_start=False, on_cycle=on_cycle)
+                    rtol=rtol, linear_start=False, on_cycle=on_cycle, multiplier_prior=mu_hopf)
         runs.append((1.0, la))
     else:
         size = start_fraction * _steady_scale(dae, y_star)
         for sign in mode.signs:
             y0 = start_state(dae, y_star, mode, size, sign=sign)
             la = follow(dae, numerics, y_star, y0, sigma=mode.lam.real, period=period, deadline=deadline, rtol=rtol,
-                        on_cycle=on_cycle)
+                        on_cycle=on_cycle, multiplier_prior=mu_hopf)
             runs.append((sign, la))
     sign, base = runs[0]
     growth = [g for _, g in base.growth]
@@ -303,6 +305,9 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
     # abf 1.2 P_c, the 770-node level accepted at 1e-6 against the base's 1.65e-7; Salmonella 45 deg 1.5 P_c the
     # refined levels at 1e-6 against 1e-8)
     r_base = base.rtol_used if math.isfinite(base.rtol_used) else rtol
+    # the refined levels and the tolerance check are accepted before they measure their own slowest multiplier
+    mu_prior = base.multiplier if math.isfinite(base.multiplier) else hopf_multiplier(
+        mode.lam.real, base.last_cycle.period)
     if levels and numerics.extrapolate:
         Ns = numerics.level_nodes(swimmer)
         prev_dae, prev_la, prev_star = dae, base, np.asarray(y_star, float)
@@ -333,7 +338,7 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
                 y0, scale = landau_rescale(d, nr.y, y0, mode.lam)
             la = follow(d, numerics, nr.y, y0, sigma=mode.lam.real, period=prev_la.last_cycle.period,
                         deadline=deadline, rtol=min(rtol, r_base), linear_start=False, keep_last=False, on_cycle=on_cycle,
-                        plane=base.plane, multiplier_prior=base.multiplier)
+                        plane=base.plane, multiplier_prior=mu_prior)
             v = _level_values(d, la) if la.kind == PERIODIC else None
             recs.append(dict(_level_record(d, la, v, "level"), start_scale=scale))
             if la.kind != PERIODIC:
@@ -347,7 +352,7 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
     if levels and time.perf_counter() < deadline:
         lt = follow(dae, numerics, y_star, base.y_cross, sigma=mode.lam.real, period=base.last_cycle.period,
                     deadline=deadline, rtol=r_base / RTOL_REFINE, linear_start=False, keep_last=False,
-                    on_cycle=on_cycle, plane=base.plane, multiplier_prior=base.multiplier)
+                    on_cycle=on_cycle, plane=base.plane, multiplier_prior=mu_prior)
         vt = _level_values(dae, lt) if lt.kind == PERIODIC else None
         recs.append(_level_record(dae, lt, vt, f"base, rtol / {RTOL_REFINE:g}"))
         if vt is not None:
@@ -368,6 +373,21 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
     return Attractor(PERIODIC, msg, values=values, error_estimate=err, error_terms=terms, cycles=len(base.cycles),
                      levels=tuple(recs), mode=mrec, frames=frames, wall_time_s=time.perf_counter() - t0,
                      complete=complete, y_cross=base.y_cross)
+
+
+def hopf_multiplier(sigma: float, period: float) -> float:
+    """The slowest multiplier of the return map before one is measured: ``exp(-2 sigma T)``, the amplitude's.
+
+    Near a supercritical Hopf point the amplitude obeys ``A' = sigma A - c A^3`` and relaxes to the orbit at
+    ``-2 sigma`` (``sigma = Re lambda``). Measured (the ratio of successive changes, abf axial): 0.9931, 0.9835,
+    0.9653 at 1.1, 1.2, 1.5 P_c against 0.9911, 0.9847, 0.9681. Salmonella 45 deg at 1.5 P_c measured none (26
+    cycles, one extrapolation) and its levels were accepted with the tail taken as 1, their ``cycles`` terms
+    1/25 of the remaining distance: 9.5 error estimates away from a run with every tolerance divided by 10.
+    ``nan`` when ``sigma <= 0`` or ``period`` is not finite (no orbit to relax to).
+    """
+    if not (sigma > 0 and math.isfinite(period) and period > 0):
+        return math.nan
+    return math.exp(-2.0 * sigma * period)
 
 
 def level_start(coarse, y_cross, y_star_c, fine, y_star_f, dev) -> np.ndarray:

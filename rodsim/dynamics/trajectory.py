@@ -187,8 +187,9 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
         :attr:`LevelAttractor.plane`, the start being its crossing state): the section is that
         half-plane through this level's steady free end from the start on, so every level crosses
         the same plane (their crossing states are comparable, and the first cycle is a whole one).
-    multiplier_prior : the slowest multiplier of the return map as a coarser level measured it: the
-        acceptance test and the cycle-to-cycle error use it until this level measures its own.
+    multiplier_prior : the slowest multiplier of the return map as a coarser level measured it (or the Hopf
+        normal form's, :func:`rodsim.dynamics.attractor.hopf_multiplier`): the acceptance test and the
+        cycle-to-cycle error use it until this level measures its own.
     """
     t_wall = time.perf_counter()
     out = LevelAttractor(UNSETTLED, "", dae, np.array(y_star, float), multiplier_prior=float(multiplier_prior))
