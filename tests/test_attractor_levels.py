@@ -60,8 +60,11 @@ def test_salmonella_at_1_5_Pc_gets_its_refined_levels_and_error_bars():
     lv = [r for r in a.levels if r["role"] in ("base", "level")]
     assert [r["nodes"] for r in lv] == [146, 290, 578]
     assert lv[0]["amplitude"] / d.swimmer.L > 0.4  # 0.5 L (measured 0.498): the large orbit of the failure
-    # the refined levels from the coarser orbit: measured 7 and 3 cycles (26 at the base); margin 2x
-    assert lv[1]["cycles"] <= 14 and lv[2]["cycles"] <= 6, [r["cycles"] for r in lv]
+    # the refined levels from the coarser orbit: measured 11 and 3 cycles (26 at the base); margin 2x
+    assert lv[1]["cycles"] <= 22 and lv[2]["cycles"] <= 6, [r["cycles"] for r in lv]
+    # no level measured its slowest multiplier (measured: none did), so each was accepted with the Hopf prior's
+    # tail exp(-2 sigma T)/(1 - exp(-2 sigma T)) = 24.6 (measured), not 1
+    assert all(r["tail_factor"] > 10 for r in lv), [r["tail_factor"] for r in lv]
     # the second level's start scaled to its Landau amplitude: sqrt(Re lambda 290 / Re lambda 146) (measured 1.0088,
     # the orbits' amplitude ratio 1.0120)
     assert 1.0 < lv[1]["start_scale"] < lv[1]["amplitude"] / lv[0]["amplitude"], lv[1]["start_scale"]

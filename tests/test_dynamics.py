@@ -373,3 +373,22 @@ def test_the_lab_rate_error_is_at_least_that_of_its_two_parts():
     assert parts > 0
     assert own < 1e-3 * parts  # the cancellation the rule guards against (own: second order in dT)
     assert err["lab_rate"] == pytest.approx(parts, rel=1e-12, abs=0)
+
+
+def test_the_hopf_multiplier_is_the_landau_amplitudes_relaxation_over_a_period():
+    """The prior of the slowest multiplier, exp(-2 Re lambda T): the amplitude equation A' = sigma A - c A^3 integrated
+    over one period from just off its fixed point (abf at 1.2 P_c: sigma = 25.97 1/s, T = 2.978e-4 s; its measured
+    multiplier 0.9835 against 0.9847)."""
+    from scipy.integrate import solve_ivp
+
+    from rodsim.dynamics.attractor import hopf_multiplier
+
+    sigma, T, c = 25.97, 2.978e-4, 3.0
+    A_sat = math.sqrt(sigma / c)
+    mus = []
+    for eps in (1e-4, 2e-4):
+        sol = solve_ivp(lambda t, A: sigma * A - c * A**3, (0.0, T), [A_sat * (1 + eps)], rtol=1e-12, atol=1e-15)
+        mus.append((sol.y[0, -1] / A_sat - 1) / eps)
+    mu = 2 * mus[0] - mus[1]  # the linear part (the deviation's quadratic term removed)
+    assert hopf_multiplier(sigma, T) == pytest.approx(mu, rel=1e-8, abs=0)
+    assert math.isnan(hopf_multiplier(-1.0, T)) and math.isnan(hopf_multiplier(sigma, math.inf))
