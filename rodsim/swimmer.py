@@ -47,6 +47,7 @@ import scipy.sparse as sp
 from . import kernels
 from .hydro import head as _head
 from .hydro import model_class
+from .hydro.base import OPERATOR
 from .hydro.rft import RFT
 from .params import Numerics, Swimmer
 from .rod import energy as rod_energy
@@ -632,17 +633,15 @@ class SwimmerDAE:
         starting from ``e = e_z`` instead would excite the slowly decaying wobble
         with the rigid tilt (docs/free_motion.md).
         """
-        y = np.zeros(self.n)
         if not self.free:
             U0, w0 = self.rigid_kinematics()
-            y[self.iU], y[self.iW] = U0 * scale, w0 * scale
-            return y
-        kin = self.rigid_free()["kin"].copy()
-        kin[:6] *= scale
-        if self.irel is not None:
-            kin[6] *= scale
-        y[self.kin_idx] = kin
-        return y
+            kin = np.array([U0 * scale, w0 * scale])
+        else:
+            kin = self.rigid_free()["kin"].copy()
+            kin[:6] *= scale
+            if self.irel is not None:
+                kin[6] *= scale
+        return self.pack_state(self.ref.x, np.zeros(self.N - 1), kin)
 
     def rotation_rate(self, y) -> float:
         """``|Omega . n|``, the rotation rate about the rotation axis (axial: ``|omega|``), non-dimensional."""
@@ -669,8 +668,13 @@ class SwimmerDAE:
         """Rates ``yp`` and algebraic unknowns (``V``, ``Omega`` / ``U``, ``omega``) consistent with the shape in ``y``.
 
         The residual is linear in the rates and in the algebraic unknowns at a
-        fixed shape (and orientation), so one linear solve gives them exactly.
+        fixed shape (and orientation), so one linear solve gives them exactly: sparse, or GMRES on the
+        exact operator of a model with ``jacobian = OPERATOR`` (:func:`rodsim.steady.krylov.consistent_rates`).
         """
+        if self.hydro.jacobian == OPERATOR:
+            from .steady.krylov import consistent_rates
+
+            return consistent_rates(self, y, drive=drive)
         from scipy.sparse.linalg import spsolve
 
         yp = np.zeros(self.n)

@@ -1,4 +1,4 @@
-"""Do the attractor's error bars cover its actual error? The run against a tighter reference run (docs/attractor.md 2.7).
+"""Do the attractor's error bars cover its actual error? A run against a tighter run (docs/attractor.md 2.7).
 
 Runs ``rodsim.run`` on a preset past its loss of stability twice: at the defaults, and with IDA's tolerance on the
 attractor and both cycle-acceptance tolerances (``CYCLE_TOL``, ``TAIL_TOL``) divided by ``--tighten`` (the same

@@ -28,7 +28,7 @@ from rodsim.status import PERIODIC
 from rodsim.steady import newton_steady
 from rodsim.steady import stability as S
 from rodsim.steady.drive import from_phys, scaled, to_phys
-from rodsim.steady.extrapolate import interpolate_state
+from rodsim.steady.start import interpolate_state
 from rodsim.swimmer import SwimmerDAE
 
 pytestmark = pytest.mark.slow

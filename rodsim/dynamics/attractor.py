@@ -34,7 +34,8 @@ from scipy.interpolate import CubicSpline
 
 from .. import deadline as _deadline
 from ..status import ATTRACTORS, PERIODIC, SELF_CONTACT, STEADY, UNSETTLED, message
-from ..steady.extrapolate import combine, interpolate_state
+from ..steady.extrapolate import combine
+from ..steady.start import interpolate_state
 from ..steady.newton import newton_steady
 from . import extrapolation as _x
 from .mode import start_state, unstable_mode
@@ -337,8 +338,8 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
             if len(per_level) == 1 and LANDAU_LEVEL_START:
                 y0, scale = landau_rescale(d, nr.y, y0, mode.lam)
             la = follow(d, numerics, nr.y, y0, sigma=mode.lam.real, period=prev_la.last_cycle.period,
-                        deadline=deadline, rtol=min(rtol, r_base), linear_start=False, keep_last=False, on_cycle=on_cycle,
-                        plane=base.plane, multiplier_prior=mu_prior)
+                        deadline=deadline, rtol=min(rtol, r_base), linear_start=False, keep_last=False,
+                        on_cycle=on_cycle, plane=base.plane, multiplier_prior=mu_prior)
             v = _level_values(d, la) if la.kind == PERIODIC else None
             recs.append(dict(_level_record(d, la, v, "level"), start_scale=scale))
             if la.kind != PERIODIC:
