@@ -400,7 +400,7 @@ def level_start(coarse, y_cross, y_star_c, fine, y_star_f, dev) -> np.ndarray:
     that the orbit has turned by ``theta`` by about that error times ``theta``. Measured on Salmonella 45 deg at
     1.5 P_c (290 nodes, edges turned by up to 62 deg): 2.6e-3 against the orbit's own 1.4e-6, a stiff
     stretching transient on which IDA's corrector failed at t = 0 with the stored Jacobian (the refined level,
-    hence the error bars, were lost); with the lengths set, the level started and converged in 7 cycles.
+    hence the error bars, were lost); with the lengths set, the level started and converged (7 cycles at rtol 1e-6).
     """
     ratio_c = _x.edge_lengths(coarse, y_cross) / _x.edge_lengths(coarse, y_star_c)
     ratio = CubicSpline(np.arange(coarse.N - 1) * coarse.h, ratio_c)(np.arange(fine.N - 1) * fine.h)
