@@ -30,16 +30,19 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from .. import deadline as _deadline
 from ..status import ATTRACTORS, PERIODIC, SELF_CONTACT, STEADY, UNSETTLED, message
 from ..steady.extrapolate import combine
 from ..steady.start import interpolate_state
 from ..steady.newton import newton_steady
+from . import extrapolation as _x
 from .mode import start_state, unstable_mode
 from .trajectory import SAMPLES_PER_PERIOD, START_FRACTION, follow
 
-__all__ = ["Attractor", "find_attractor", "budgeted", "ATTRACTOR_RTOL", "RTOL_REFINE", "QUANTITIES", "KINDS"]
+__all__ = ["Attractor", "find_attractor", "budgeted", "level_start", "landau_rescale", "hopf_multiplier",
+           "ATTRACTOR_RTOL", "RTOL_REFINE", "QUANTITIES", "KINDS"]
 
 #: IDA's relative tolerance on the attractor (its absolute one: this times the motion's size)
 ATTRACTOR_RTOL = 1e-6
@@ -54,6 +57,8 @@ KINDS = ATTRACTORS
 #: order as the spacing halves; measured order 2: docs/attractor.md 3.1); False: the coarser orbit only
 START_PREDICTION = True
 LEVEL_ORDER = 2
+#: the second level's start scaled to the Landau amplitude at its own growth rate (:func:`landau_rescale`)
+LANDAU_LEVEL_START = True
 #: frames of the exported period (every other sample)
 EXPORT_STRIDE = 2
 
@@ -254,16 +259,17 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
                 period_linear=period * sc.time if mode.is_complex else None, eigenvector_residual=mode.residual,
                 eigenvalue_error=mode.error * sc.rate)
     runs = []
+    mu_hopf = hopf_multiplier(mode.lam.real, period)
     if y_start is not None:
         la = follow(dae, numerics, y_star, y_start, sigma=mode.lam.real, period=period, deadline=deadline,
-                    rtol=rtol, linear_start=False, on_cycle=on_cycle)
+                    rtol=rtol, linear_start=False, on_cycle=on_cycle, multiplier_prior=mu_hopf)
         runs.append((1.0, la))
     else:
         size = start_fraction * _steady_scale(dae, y_star)
         for sign in mode.signs:
             y0 = start_state(dae, y_star, mode, size, sign=sign)
             la = follow(dae, numerics, y_star, y0, sigma=mode.lam.real, period=period, deadline=deadline, rtol=rtol,
-                        on_cycle=on_cycle)
+                        on_cycle=on_cycle, multiplier_prior=mu_hopf)
             runs.append((sign, la))
     sign, base = runs[0]
     growth = [g for _, g in base.growth]
@@ -295,6 +301,14 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
     per_level = [(dae, base, vals0)]
     stars = [np.asarray(y_star, float)]
     notes = []
+    # every level at the base orbit's tolerance (tightened there, 2.4) or tighter: the tolerance check measures the
+    # time error at the base's, so a looser refined level would carry an error that no term counts (measured:
+    # abf 1.2 P_c, the 770-node level accepted at 1e-6 against the base's 1.65e-7; Salmonella 45 deg 1.5 P_c the
+    # refined levels at 1e-6 against 1e-8)
+    r_base = base.rtol_used if math.isfinite(base.rtol_used) else rtol
+    # the refined levels and the tolerance check are accepted before they measure their own slowest multiplier
+    mu_prior = base.multiplier if math.isfinite(base.multiplier) else hopf_multiplier(
+        mode.lam.real, base.last_cycle.period)
     if levels and numerics.extrapolate:
         Ns = numerics.level_nodes(swimmer)
         prev_dae, prev_la, prev_star = dae, base, np.asarray(y_star, float)
@@ -319,12 +333,15 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
                 d1, la1, star1 = per_level[-2][0], per_level[-2][1], stars[-2]
                 dev1 = interpolate_state(d1, la1.y_cross, d) - interpolate_state(d1, star1, d)
                 dev = dev + (dev - dev1) / 2.0**LEVEL_ORDER
-            y0 = nr.y + dev
+            y0 = level_start(prev_dae, prev_la.y_cross, prev_star, d, nr.y, dev)
+            scale = 1.0
+            if len(per_level) == 1 and LANDAU_LEVEL_START:
+                y0, scale = landau_rescale(d, nr.y, y0, mode.lam)
             la = follow(d, numerics, nr.y, y0, sigma=mode.lam.real, period=prev_la.last_cycle.period,
-                        deadline=deadline, rtol=rtol, linear_start=False, keep_last=False, on_cycle=on_cycle,
-                        plane=base.plane, multiplier_prior=base.multiplier)
+                        deadline=deadline, rtol=min(rtol, r_base), linear_start=False, keep_last=False,
+                        on_cycle=on_cycle, plane=base.plane, multiplier_prior=mu_prior)
             v = _level_values(d, la) if la.kind == PERIODIC else None
-            recs.append(_level_record(d, la, v, "level"))
+            recs.append(dict(_level_record(d, la, v, "level"), start_scale=scale))
             if la.kind != PERIODIC:
                 notes.append(f"level N = {N}: {la.kind} ({la.message})")
                 break
@@ -334,10 +351,9 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
     # the time tolerance: the base orbit again at rtol / RTOL_REFINE
     tight = None
     if levels and time.perf_counter() < deadline:
-        r_base = base.rtol_used if math.isfinite(base.rtol_used) else rtol
         lt = follow(dae, numerics, y_star, base.y_cross, sigma=mode.lam.real, period=base.last_cycle.period,
                     deadline=deadline, rtol=r_base / RTOL_REFINE, linear_start=False, keep_last=False,
-                    on_cycle=on_cycle, plane=base.plane, multiplier_prior=base.multiplier)
+                    on_cycle=on_cycle, plane=base.plane, multiplier_prior=mu_prior)
         vt = _level_values(dae, lt) if lt.kind == PERIODIC else None
         recs.append(_level_record(dae, lt, vt, f"base, rtol / {RTOL_REFINE:g}"))
         if vt is not None:
@@ -360,6 +376,58 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
                      complete=complete, y_cross=base.y_cross)
 
 
+def hopf_multiplier(sigma: float, period: float) -> float:
+    """The slowest multiplier of the return map before one is measured: ``exp(-2 sigma T)``, the amplitude's.
+
+    Near a supercritical Hopf point the amplitude obeys ``A' = sigma A - c A^3`` and relaxes to the orbit at
+    ``-2 sigma`` (``sigma = Re lambda``). Measured (the ratio of successive changes, abf axial): 0.9931, 0.9835,
+    0.9653 at 1.1, 1.2, 1.5 P_c against 0.9911, 0.9847, 0.9681. Salmonella 45 deg at 1.5 P_c measured none (26
+    cycles, one extrapolation) and its levels were accepted with the tail taken as 1, their ``cycles`` terms
+    1/25 of the remaining distance: 9.5 error estimates away from a run with every tolerance divided by 10.
+    ``nan`` when ``sigma <= 0`` or ``period`` is not finite (no orbit to relax to).
+    """
+    if not (sigma > 0 and math.isfinite(period) and period > 0):
+        return math.nan
+    return math.exp(-2.0 * sigma * period)
+
+
+def level_start(coarse, y_cross, y_star_c, fine, y_star_f, dev) -> np.ndarray:
+    """A refined level's start: its steady state ``y_star_f`` plus the deviation ``dev`` (the coarser orbit's at
+    the section, interpolated), each edge given its steady length times the coarser orbit's stretch there.
+
+    The deviation is a difference of positions; added to a steady state that differs from the interpolated
+    coarse one by the discretisation error (``O(h^2)``, ~1e-3 of an edge's direction), it stretches an edge
+    that the orbit has turned by ``theta`` by about that error times ``theta``. Measured on Salmonella 45 deg at
+    1.5 P_c (290 nodes, edges turned by up to 62 deg): 2.6e-3 against the orbit's own 1.4e-6, a stiff
+    stretching transient on which IDA's corrector failed at t = 0 with the stored Jacobian (the refined level,
+    hence the error bars, were lost); with the lengths set, the level started and converged (7 cycles at rtol 1e-6).
+    """
+    ratio_c = _x.edge_lengths(coarse, y_cross) / _x.edge_lengths(coarse, y_star_c)
+    ratio = CubicSpline(np.arange(coarse.N - 1) * coarse.h, ratio_c)(np.arange(fine.N - 1) * fine.h)
+    return _x.with_edge_lengths(fine, np.asarray(y_star_f, float) + dev, _x.edge_lengths(fine, y_star_f) * ratio)
+
+
+def landau_rescale(fine, y_star_f, y0, lam_c: complex):
+    """``(y0 with its deviation from y_star_f scaled by f, f)``, ``f = sqrt(Re lambda_f / Re lambda_c)``: the
+    Landau amplitude ``A^2 = -Re lambda / c`` of the orbit at the fine level's growth rate ``lambda_f`` (its
+    unstable mode, refined from the coarse level's ``lam_c``), ``c`` taken as the coarse level's.
+
+    The second level has no order-2 prediction of its orbit (one coarser level only), and its orbit differs from
+    the coarser one mostly along the slowest multiplier, the amplitude's. Measured: abf 1.2 P_c, Re lambda
+    386/194 nodes 1.0407 (f = 1.0202) against the orbits' amplitude ratio 1.0242; Salmonella 45 deg 1.5 P_c,
+    290/146 nodes 1.0177 (f = 1.0088) against 1.0120: 74-83% of the step along the slow mode. ``f = 1`` when
+    either growth rate is not positive or the scaled orientation would leave its chart.
+    """
+    m = unstable_mode(fine, y_star_f, lam_c)
+    if not (m.lam.real > 0 and lam_c.real > 0):
+        return y0, 1.0
+    f = math.sqrt(m.lam.real / lam_c.real)
+    try:
+        return _x.scale_deviation(fine, y_star_f, y0, f), f
+    except ValueError:
+        return y0, 1.0
+
+
 def _combine(per_level, vals0, tight):
     """Values, error estimates and their terms from the levels' values, the tolerance check and the cycles."""
     values, err, terms = {}, {}, {}
@@ -378,4 +446,11 @@ def _combine(per_level, vals0, tight):
         values[q] = float(R)
         terms[q] = dict(levels=e_lv, time_tolerance=e_t, cycles=e_c)
         err[q] = None if (e_lv is None or e_t is None) else float(e_lv + e_t + e_c)
+    # the lab rate omega_mean + sense 2 pi/T is the small difference of two large rates: its own three terms can
+    # cancel where the errors of its parts do not, so it is at least the sum of its parts' estimates. Measured
+    # (abf 1.2 P_c, against a run with rtol, CYCLE_TOL and TAIL_TOL / 10: scripts/attractor_reference.py): its own
+    # terms 0.0149 rad/s against an actual difference of 0.026 rad/s
+    e_w, e_T, T = err.get("omega_mean"), err.get("period"), values.get("period")
+    if err.get("lab_rate") is not None and e_w is not None and e_T is not None and T:
+        err["lab_rate"] = max(err["lab_rate"], float(e_w + 2.0 * math.pi * e_T / T**2))
     return values, err, terms
