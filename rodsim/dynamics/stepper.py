@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..hydro.base import OPERATOR
-from ..steady.ida import CONSISTENT_RATES, Counters, effective_tolerances, guarded_residual, make_ida, stop_check
+from ..steady.ida import Counters, effective_tolerances, guarded_residual, make_ida, stop_check
 from ..steady.krylov import banded_psolve
 
 __all__ = ["Stepper", "Sample", "POLICIES", "AUTO_WINDOW", "StepperFailure", "algebraic_rates"]
@@ -228,7 +228,7 @@ class Stepper:
         dae = self.dae
         y = np.array(y, float)
         try:
-            y, yp = CONSISTENT_RATES[dae.hydro.jacobian](dae, y, 1.0)
+            y, yp = dae.consistent_rates(y, drive=1.0)
         except (ValueError, RuntimeError, ArithmeticError) as e:
             raise StepperFailure("diverged", f"no consistent rates at t = {t0:.6g}: {e}") from e
         if not (np.all(np.isfinite(y)) and np.all(np.isfinite(yp))):
@@ -325,7 +325,7 @@ def algebraic_rates(dae, y, yp, dt: float):
     h = 1e-3 * dt
     try:
         y2 = np.array(y, float) + h * yp
-        y2, _ = CONSISTENT_RATES[dae.hydro.jacobian](dae, y2, 1.0)
+        y2, _ = dae.consistent_rates(y2, drive=1.0)
     except (ValueError, RuntimeError, ArithmeticError):
         return yp
     d = (y2[dae.algebraic_idx] - np.asarray(y)[dae.algebraic_idx]) / h

@@ -568,6 +568,3 @@ def relax(dae, numerics, y0, *, t_max: float, deadline: float, rate_tol: float, 
 #: IDA's linear solver for each kind of Jacobian (:attr:`rodsim.hydro.base.HydroModel.jacobian`),
 #: ``numerics.linear_solver = "banded"``
 IDA_LINEAR = {SPARSE: _gmres_banded, OPERATOR: _gmres_operator}
-#: consistent rates for each kind of Jacobian: the DAE's own for both (:meth:`rodsim.swimmer.SwimmerDAE.consistent_rates`
-#: solves with the model's exact Jacobian); kept for the stepper (:mod:`rodsim.dynamics.stepper`)
-CONSISTENT_RATES = {kind: (lambda dae, y, drive: dae.consistent_rates(y, drive=drive)) for kind in (SPARSE, OPERATOR)}
