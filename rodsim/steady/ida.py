@@ -267,9 +267,8 @@ class BandedGMRES:
     at IDA's last setup, and ``J v`` uses the same ``dF/dy``, ``dF/dyp`` with
     the current ``cj``: GMRES then converges in one iteration to the solve a
     direct method would give (IDA's modified Newton with a stored Jacobian).
-    The LU's storage is made at the first setup. The preconditioner solve is the identity while
-    ``stopped()`` or before a usable factorisation; a non-finite solve sets ``guard["bad"]``
-    (the run's status), as :func:`rodsim.steady.krylov.banded_psolve` does.
+    The LU's storage is made at the first setup. The preconditioner solve is
+    :func:`rodsim.steady.krylov.precondition` (identity while ``stopped()`` or before a usable factorisation).
     """
 
     def __init__(self, dae, guard: dict, cnt: Counters, stopped):
@@ -299,15 +298,7 @@ class BandedGMRES:
             self.guard["bad"] = "singular Jacobian (banded LU)"
 
     def psolve(self, t, yy, yyp, res, rvec, zvec, cj, delta):
-        if self.stopped() or not self.ok:
-            zvec[:] = rvec
-            return
-        z = self.bb.solve(np.asarray(rvec))
-        if not np.isfinite(z).all():
-            self.guard["bad"] = "preconditioner solve not finite"
-            zvec[:] = rvec
-            return
-        zvec[:] = z
+        _krylov.precondition(self.bb, self.ok, self.guard, self.stopped, rvec, zvec)
 
     def jvsolve(self, t, yy, yyp, res, v, Jv, cj):
         if self.stopped() or self.Jy is None:

@@ -35,7 +35,7 @@ from ..hydro.base import SPARSE
 
 __all__ = ["KRYLOV_DIM", "local_preconditioner", "jacobian_solver", "local_bound_solver", "LOCAL_BOUND", "JACOBIAN_RTOL",
            "solve", "consistent_rates", "ida_callbacks",
-           "SolveStats", "Lag", "LAG_TOL", "banded_psolve"]
+           "SolveStats", "Lag", "LAG_TOL", "banded_psolve", "precondition"]
 
 #: IDA's Krylov dimension for a nonlocal model (SPGMR without restarts: its iteration limit)
 KRYLOV_DIM = 40
@@ -103,17 +103,26 @@ def banded_psolve(bb, store: dict, guard: dict, stopped, stats=None):
     def psolve(t, yy, yyp, res, rvec, zvec, cj, delta):
         if stats is not None:
             stats.psolves += 1
-        if stopped() or not store["ok"]:
-            zvec[:] = rvec
-            return
-        z = bb.solve(np.asarray(rvec))
-        if not np.all(np.isfinite(z)):
-            guard["bad"] = "preconditioner solve not finite"
-            zvec[:] = rvec
-            return
-        zvec[:] = z
+        precondition(bb, store["ok"], guard, stopped, rvec, zvec)
 
     return psolve
+
+
+def precondition(bb, ok: bool, guard: dict, stopped, rvec, zvec) -> None:
+    """``zvec = bb^-1 rvec`` by the bordered-banded LU ``bb``: the body of every banded preconditioner solve.
+
+    Identity while ``stopped()`` or before a usable factorisation (``ok`` false); a non-finite solve sets
+    ``guard["bad"]`` (the run's status) and returns ``rvec``.
+    """
+    if stopped() or not ok:
+        zvec[:] = rvec
+        return
+    z = bb.solve(np.asarray(rvec))
+    if not np.isfinite(z).all():
+        guard["bad"] = "preconditioner solve not finite"
+        zvec[:] = rvec
+        return
+    zvec[:] = z
 
 
 class SolveStats:
