@@ -333,7 +333,7 @@ def max_edge_turn(dae, y) -> float:
     The reference director is the parallel transport from the reference tangent,
     singular when an edge points backwards (``1 + t . tbar -> 0``).
     """
-    if _kernels.compiled() and getattr(type(dae).unpack, "__qualname__", "") == "SwimmerDAE.unpack":
+    if _kernels.compiled():
         from ..kernels.guards import min_edge_cosine  # the same digits in one pass (after every IDA step)
 
         c = min_edge_cosine(dae.ref.x, dae.ref.tbar, np.array(y, dtype=float), dae.pos_idx, float(dae.eps))
