@@ -5,7 +5,7 @@ forms ``dF/dy`` as a matrix: it applies it (Newton-Krylov, IDA's GMRES) or forms
 pencil once (:meth:`JacobianOperator.dense`). The elastic part is the rod's sparse Hessian, the
 drag part the model's :class:`~rodsim.hydro.base.Linearization` with the nodal forces of the couples
 about the edge tangents (:func:`rodsim.rod.energy.couple_forces`), the balance rows the linear part of
-:meth:`rodsim.swimmer.SwimmerDAE.balances` (axial motion).
+:meth:`rodsim.balances.Balances.axial`.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ class JacobianOperator:
 
     The elastic part is the sparse Hessian of the rod; the drag part comes from the model's
     :meth:`linearize` (dense for a nonlocal model); the balance rows are the linear part of
-    :meth:`SwimmerDAE.balances`. :meth:`matvec` takes vectors (n,) or batches (n, m).
+    :meth:`rodsim.balances.Balances.axial`. :meth:`matvec` takes vectors (n,) or batches (n, m).
     """
 
     def __init__(self, dae, y, yp, product: str = "auto"):
@@ -71,7 +71,7 @@ class JacobianOperator:
         out = self.H @ v
         out[d.pos_idx] += dF[:, 2:].transpose(1, 2, 0)
         out[d.th_idx] += dT[:, 1:].T
-        rU, rW = d.balances(dFz, dTz, dU, dw, drive=0.0)
+        rU, rW = d.bal.axial(dFz, dTz, dU, dw, drive=0.0)
         out[d.iU] += rU
         out[d.iW] += rW
         return out[:, 0] if one else out
@@ -103,10 +103,10 @@ class JacobianOperator:
         A[np.ix_(rows, rows)] += eps * (QX[np.ix_(frow, fcol)] + QT[frow] @ D["T_X"][:, fcol])
         A[rows, iW] += QT[frow] @ D["T_w"]
         B[np.ix_(rows, trow)] += eps * QT[np.ix_(frow, tcol)] * D["T_thd"][tcol]
-        # the balance rows: the linear part of balances() in (Fz, Tz, U, omega)
+        # the balance rows: the linear part of Balances.axial in (Fz, Tz, U, omega)
         for which, row in ((0, iU), (1, iW)):
             def bal(fz, tz, du, dw):
-                return d.balances(fz, tz, du, dw, drive=0.0)[which]
+                return d.bal.axial(fz, tz, du, dw, drive=0.0)[which]
             A[row, rows] += bal(eps * D["Fz_X"][fcol], eps * D["Tz_X"][fcol], 0.0, 0.0)
             A[row, iU] += bal(D["Fz_U"], D["Tz_U"], 1.0, 0.0)
             A[row, iW] += bal(D["Fz_w"], D["Tz_w"], 0.0, 1.0)
@@ -116,7 +116,7 @@ class JacobianOperator:
 
 
 def pattern_slots(rows, cols, rate, n: int):
-    """The CSC pattern of the DAE's Jacobian and each entry's slot (:meth:`rodsim.swimmer.SwimmerDAE._pattern`).
+    """The CSC pattern of the DAE's Jacobian and each entry's slot (:func:`rodsim.assembly.pattern`).
 
     ``rows, cols, rate``: every entry in the fixed order of the values (``-1``: clamped, dropped;
     ``rate``: an entry of dF/dyp). Returns ``(keep, nnz, slot_y, slot_yp, rate, slot_all, sparsity, csr)``

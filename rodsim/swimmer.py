@@ -44,7 +44,9 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
+from . import assembly
 from . import kernels
+from .balances import Balances
 from .hydro import head as _head
 from .hydro import model_class
 from .hydro.base import OPERATOR
@@ -145,29 +147,39 @@ class SwimmerDAE:
         ``r0 -> R_z(phase) r0`` (the head is on the axis, so the swimmer is the same one, turned)."""
         self.swimmer = swimmer
         self.numerics = numerics
-        sc = self.scales = Scales.of(swimmer)
         N = self.N = numerics.nodes_for(swimmer)
+        self.eps = swimmer.P
+        self.mode = swimmer.mode
+        self.held = swimmer.mode == "rotation" and swimmer.translation == "held"
+        self.sign_M = math.copysign(1.0, swimmer.torque) if swimmer.mode != "rotation" else 0.0
+        self.motion = getattr(swimmer, "motion", "axial")
+        self.free = self.motion == "free"
+        self._rigid = None
+        self.nres = 0
+        self.njac = 0
+        # once per DAE (its set-up does not change): the last Jacobian (rodsim.kernels.assemble) and the
+        # linear response at the rigid helix (rodsim.steady.relax), each with the state it is of
+        self._jacobian_memo = self._linear_response_memo = None
+        # set-up in one pass, data flowing one way: the unknowns and the Jacobian's layout (index data, no
+        # units), then the units, the geometry (the layout and the rod's reference) and the drag model on it
+        self._setup_unknowns(self.FREE_END != "node")
+        jl = assembly.layout(self, self._border_entries(None)[:3])
+        self._maps, self._feeds, self._assemble_plan = jl.maps, jl.feeds, jl.plan
+        self._keep, self.nnz, self._slot_y, self._slot_yp, self._rate, self._slot_all = jl[3:9]
+        self.sparsity, self.csr = jl.sparsity.copy(), jl.csr
+        sc = self.scales = Scales.of(swimmer)
+        units = {"U": sc.speed, "omega": sc.rate, "Vx": sc.speed, "Vy": sc.speed, "Vz": sc.speed,
+                 "Omega_x": sc.rate, "Omega_y": sc.rate, "Omega_z": sc.rate, "ex": 1.0, "ey": 1.0,
+                 "omega_rel": sc.rate}
+        #: SI value of one unit of each kinematic unknown
+        self.kin_units = np.array([units[k] for k in self.kin_names])
         self.zperp = swimmer.zeta_perp / swimmer.viscosity
         self.rho = swimmer.rho
         self.zr = swimmer.zeta_r / (swimmer.viscosity * sc.length**2)
         self.a = swimmer.head_radius / sc.length
         self.EI = sc.stiffness(swimmer.EI)
-        self.eps = swimmer.P
-        self.mode = swimmer.mode
-        self.held = swimmer.mode == "rotation" and swimmer.translation == "held"
-        self.sign_M = math.copysign(1.0, swimmer.torque) if swimmer.mode != "rotation" else 0.0
         self.omega_given = swimmer.rotation_rate * sc.time if swimmer.mode == "rotation" else 0.0
-
-        self.motion = getattr(swimmer, "motion", "axial")
-        self.free = self.motion == "free"
-        self._maps = None
-        self._rigid = None
-        self.nres = 0
-        self.njac = 0
-        # set-up in one pass: the unknowns and the Jacobian's pattern (index data), then the geometry (the
-        # layout and the rod's reference), then the drag model on it
-        self._setup_unknowns(self.FREE_END != "node")
-        self._build_pattern()
+        self.bal = Balances(self.mode, self.held, self.sign_M, self.omega_given, self.a)
         ell = sc.length
         self.phase = float(phase)
         lay = layout(N, swimmer.R0 / ell, swimmer.wavelength / ell, swimmer.handedness, swimmer.pitch / ell,
@@ -196,12 +208,6 @@ class SwimmerDAE:
         self.n_border = len(names)
         self.n = ns + len(names)
         self.kin_idx = np.arange(ns, self.n)
-        sc = self.scales
-        units = {"U": sc.speed, "omega": sc.rate, "Vx": sc.speed, "Vy": sc.speed, "Vz": sc.speed,
-                 "Omega_x": sc.rate, "Omega_y": sc.rate, "Omega_z": sc.rate, "ex": 1.0, "ey": 1.0,
-                 "omega_rel": sc.rate}
-        #: SI value of one unit of each kinematic unknown
-        self.kin_units = np.array([units[k] for k in names])
         # columns of V_x .. Omega_z (-1: not an unknown, zero) and rows of the six balances (-1: none)
         if self.free:
             self.kin_cols = ns + np.arange(6)
@@ -301,41 +307,16 @@ class SwimmerDAE:
         return y
 
     # --- residual ---------------------------------------------------------
-    def balances(self, Fz, Tz, U, w, drive=1.0):
-        """Axial motion: residuals of the ``U`` and ``omega`` rows from the filament's total z force and torque.
-
-        ``drive`` in [0, 1] scales the applied torque (or prescribed rate): the
-        switch-on ramp of the transient; 1 in the steady equations.
-        """
-        if self.held:
-            rU = U
-        else:
-            rU = Fz + _head.head_force(U, self.a)
-        if self.mode == "magnetic":
-            rW = drive * self.sign_M + Tz + _head.head_torque(w, self.a)
-        elif self.mode == "motor":
-            rW = drive * self.sign_M + Tz
-        else:
-            rW = w - drive * self.omega_given
-        return rU, rW
-
-    def free_balances(self, F_total, T_total, st: State, drive=1.0) -> np.ndarray:
-        """Free motion: the six balances (total force; total torque about the origin), ``(6,)``.
-
-        Magnetic: the applied torque is ``drive sign(M) e``. Motor: the motor
-        torque is internal; the head spins at ``Omega + omega_rel e_z``.
-        """
-        spin = st.Omega if self.mode == "magnetic" else st.Omega + np.array([0.0, 0.0, st.omega_rel])
-        Fh, Th = _head.head_loads(st.V, st.Omega, self.a, spin)
-        T = T_total + Th
-        if self.mode == "magnetic":
-            T = T + drive * self.sign_M * st.e
-        return np.concatenate([F_total + Fh, T])
+    def _single_call(self, y, yp) -> bool:
+        """Whether the residual and the Jacobian at ``(y, yp)`` are one compiled call each
+        (:mod:`rodsim.kernels.residual`, :mod:`rodsim.kernels.assemble`): the DAE's own RFT is its model, the
+        state is real and the kernels are compiled; else the layered path (:meth:`hydro`, the rod's energy)."""
+        return self.hydro is self._own_rft and np.isrealobj(y) and np.isrealobj(yp) and kernels.compiled()
 
     def residual(self, y, yp, out=None, drive=1.0):
         self.nres += 1
         r = np.empty(self.n) if out is None else out
-        if self.hydro is self._own_rft and np.isrealobj(y) and np.isrealobj(yp) and kernels.compiled():
+        if self._single_call(y, yp):
             from .kernels.residual import rft_residual  # the rows below in one call, the same digits
             st, Ft, Tt = rft_residual(self, y, yp, r, self.kinematics_of(y[self.kin_idx]))
         else:
@@ -345,9 +326,9 @@ class SwimmerDAE:
             r[self.pos_idx] = (Fn + Q - g[: 3 * N].reshape(N, 3))[2:]
             r[self.th_idx] = (T - g[3 * N :])[1:]
         if not self.free:
-            r[self.iU], r[self.iW] = self.balances(Ft[2], Tt[2], st.U, st.w, drive)
+            r[self.iU], r[self.iW] = self.bal.axial(Ft[2], Tt[2], st.U, st.w, drive)
             return r
-        r[self.bal_rows] = self.free_balances(Ft, Tt, st, drive)
+        r[self.bal_rows] = self.bal.free(Ft, Tt, st, drive)
         if self.ie is not None:
             # de/dt = -Omega x e (the lab torque direction seen from the turning body), rows x and y
             r[self.ie] = st.ed + np.cross(st.Omega, st.e)[:2]
@@ -356,62 +337,13 @@ class SwimmerDAE:
         return r
 
     # --- Jacobian ---------------------------------------------------------
-    def _stencil_maps(self):
-        """Free columns (or -1), column scales and rate flags of the drag stencils' local variables."""
-        N, f2f = self.N, self._full2free
-        i = np.arange(N)
-        pos = lambda k: f2f[3 * k[:, None] + np.arange(3)]  # noqa: E731
-        prev = pos(np.maximum(i - 1, 0))
-        prev[0] = -1  # the mirrored ghost carries zero weight
-        nxt = pos(np.minimum(i + 1, N - 1))
-        nxt[-1] = -1
-        kv = np.broadcast_to(self.kin_cols[:3], (N, 3))
-        ko = np.broadcast_to(self.kin_cols[3:], (N, 3))
-        ncols = np.concatenate([prev, pos(i), nxt, pos(i), kv, ko], axis=1)
-        nscale = np.array([self.eps] * 12 + [1.0] * 6)
-        nrate = np.array([False] * 9 + [True] * 3 + [False] * 6)
-        j = np.arange(N - 1)
-        ke = np.broadcast_to(self.kin_cols[3:], (N - 1, 3))
-        ecols = np.concatenate([pos(j), pos(j + 1), f2f[3 * N + j][:, None], ke], axis=1)
-        escale = np.array([self.eps] * 7 + [1.0] * 3)
-        erate = np.array([False] * 6 + [True] + [False] * 3)
-        return (ncols, nscale, nrate), (ecols, escale, erate)
-
-    def _feeds(self):
-        """Which rows each drag jet feeds: ``(node, edge)`` lists of ``(output, [row arrays])``.
-
-        Node outputs ``("F", c)``, ``("Tq", c)``; edge outputs ``("T", 0)``, ``("Tt", c)``
-        (:meth:`rodsim.hydro.base.HydroModel.jets`), in the fixed order of :meth:`_pattern` and :meth:`_values`.
-        """
-        if getattr(self, "_feeds_memo", None) is not None:  # fixed per instance; built once (~70 us)
-            return self._feeds_memo
-        N, f2f = self.N, self._full2free
-        i, j = np.arange(N), np.arange(N - 1)
-        node, edge = self._feeds_memo = [], []
-        for c in range(3):
-            rows = [f2f[3 * i + c]]
-            if self.drag_rows[c] >= 0:
-                rows.append(np.full(N, self.drag_rows[c]))
-            node.append((("F", c), rows))
-        for c in range(3):
-            if self.drag_rows[3 + c] >= 0:
-                node.append((("Tq", c), [np.full(N, self.drag_rows[3 + c])]))
-        edge.append((("T", 0), [f2f[3 * N + j]]))
-        for c in range(3):  # the couples' forces on the edge's two nodes (couple_gradient)
-            edge.append((("Qa", c), [f2f[3 * j + c]]))
-            edge.append((("Qb", c), [f2f[3 * (j + 1) + c]]))
-        for c in range(3):
-            if self.drag_rows[3 + c] >= 0:
-                edge.append((("Tt", c), [np.full(N - 1, self.drag_rows[3 + c])]))
-        return node, edge
-
     def _border_entries(self, st: State | None):
         """``(rows, cols, is_rate, values)`` of the kinematic rows beyond the filament's drag.
 
         The head's drag (its constant 6x6), the applied torque ``M e`` (its
         derivative at ``drive = 1``: the Jacobian does not follow the switch-on
         ramp, which only slows IDA's Newton during it), the orientation rows and
-        the motor's head row. ``st = None``: the pattern only (values zero).
+        the motor's head row. ``st = None``: the pattern only (made before the units; its values are not read).
         """
         rows, cols, rate, vals = [], [], [], []
 
@@ -422,13 +354,15 @@ class SwimmerDAE:
             rate.append(is_rate)
 
         if not self.free:
-            dU = 1.0 if self.held else -_head.DRAG_FORCE * self.a
-            if self.mode == "magnetic":
-                dW = -_head.DRAG_TORQUE * self.a**3
-            elif self.mode == "motor":
-                dW = 0.0
-            else:
-                dW = 1.0
+            dU = dW = 0.0
+            if st is not None:
+                dU = 1.0 if self.held else -_head.DRAG_FORCE * self.a
+                if self.mode == "magnetic":
+                    dW = -_head.DRAG_TORQUE * self.a**3
+                elif self.mode == "motor":
+                    dW = 0.0
+                else:
+                    dW = 1.0
             add(self.iU, self.iU, dU)
             add(self.iW, self.iW, dW)
             return rows, cols, rate, vals
@@ -464,82 +398,29 @@ class SwimmerDAE:
             add(iy, ix, Om[2] + Om[0] * x * q)
             add(iy, iy, Om[0] * yv * q)
         else:
-            d = -_head.DRAG_TORQUE * self.a**3
+            d = 0.0 if st is None else -_head.DRAG_TORQUE * self.a**3
             add(kc[5], self.irel, d)
             add(self.irel, kc[5], d)
             add(self.irel, self.irel, d)
         return rows, cols, rate, vals
 
-    def _pattern(self):
-        """Jacobian entries' ``(rows, cols, is_rate)`` in the fixed order of :meth:`_values` (``-1``: clamped)."""
-        f2f = self._full2free
-        if self._maps is None:
-            self._maps = self._stencil_maps()
-        (ncols, _, nrate), (ecols, _, erate) = self._maps
-        node, edge = self._feeds()
-        br, bc, brate, _ = self._border_entries(None)
-        er, ec = rod_energy.triplet_index(self.N)
-        rows, cols, rate = [f2f[er]], [f2f[ec]], [np.zeros(len(er), dtype=bool)]
-        for feeds, cmap, is_rate in ((node, ncols, nrate), (edge, ecols, erate)):
-            k = len(is_rate)
-            for _, rlist in feeds:
-                for r in rlist:
-                    rows.append(np.repeat(r, k))
-                    cols.append(cmap.ravel())
-                    rate.append(np.tile(is_rate, len(r)))
-        rows.append(np.array(br, dtype=np.int64))
-        cols.append(np.array(bc, dtype=np.int64))
-        rate.append(np.array(brate, dtype=bool))
-        return np.concatenate(rows), np.concatenate(cols), np.concatenate(rate)
-
     def _values(self, y, yp, parts=False):
-        """Jacobian entries' values in the order of :meth:`_pattern` (``parts``: as ``(values, scale, repeats)``,
-        whose ``values * scale`` repeated concatenate to them: :func:`rodsim.kernels.scatter.scatter_parts`)."""
+        """Jacobian entries' values at ``(y, yp)`` in the order of the pattern (:func:`rodsim.assembly.values`)."""
         st = self.unpack(y, yp)
-        if self._maps is None:
-            self._maps = self._stencil_maps()
-        (_, nscale, _), (_, escale, _) = self._maps
-        node, edge = self._feeds()
-        border = self._border_entries(st)[3]
-        # drag: first-order jets over the local variables of each node / edge stencil
-        (F, Tq), (T, Tt) = self.hydro.jets(st.X, st.Xd, st.thd, st.V, st.Omega)
-        # elastic: -Hessian, columns scaled by eps; the couples' forces as jets over the drag stencils
-        ev, Qb = rod_energy.force_jets(self.ref, st.dX, st.th, T)
-        vals = [(ev, -self.eps, 1)]
-        out = {"F": F, "Tq": Tq, "T": (T,), "Tt": Tt, "Qb": Qb, "Qa": Qb}  # Qa = -Qb: its scale negated
-        for feeds, scale in ((node, nscale), (edge, escale)):
-            for (name, c), rlist in feeds:
-                vals.append((out[name][c].g, -scale if name == "Qa" else scale, len(rlist)))
-        vals.append((np.array(border, dtype=float), 1.0, 1))
-        if parts:
-            return vals
-        return np.concatenate([np.tile((v * s).ravel(), k) for v, s, k in vals])
-
-    #: the Jacobian's pattern and slot maps per layout (read-only), once a process: 10-20 ms a build
-    _PATTERNS: dict = {}
-    _PATTERNS_MAX = 64
-
-    def _build_pattern(self):
-        key = (type(self), self.N, self.free, self.mode, self.held, self.FREE_END)
-        got = SwimmerDAE._PATTERNS.get(key)
-        if got is None:
-            from .jacobian import pattern_slots
-
-            got = pattern_slots(*self._pattern(), self.n)
-            if len(SwimmerDAE._PATTERNS) >= SwimmerDAE._PATTERNS_MAX:
-                SwimmerDAE._PATTERNS.pop(next(iter(SwimmerDAE._PATTERNS)))
-            SwimmerDAE._PATTERNS[key] = got
-        self._keep, self.nnz, self._slot_y, self._slot_yp, self._rate, self._slot_all, sparsity, self.csr = got
-        self.sparsity = sparsity.copy()
+        return assembly.values(self, st, self._border_entries(st)[3], parts)
 
     def jacobian_data(self, y, yp):
         """``(dF/dy, dF/dyp)`` as CSC data arrays on :attr:`sparsity`."""
         self.njac += 1
-        if kernels.compiled():  # the same sums in the same order, without forming the values
-            from .kernels.assemble import jacobian_slots
-            J = jacobian_slots(self, y, yp)
+        size = 2 * self.nnz + 1
+        if self._single_call(y, yp):  # the same sums in the same order, without forming the values
+            from .kernels.assemble import rft_jacobian_slots
+            J = rft_jacobian_slots(self, y, yp)
+        elif kernels.compiled():
+            from .kernels.scatter import scatter_parts
+            J = scatter_parts(self._slot_all, size, self._values(y, yp, parts=True))
         else:
-            J = np.bincount(self._slot_all, weights=self._values(y, yp), minlength=2 * self.nnz + 1)
+            J = np.bincount(self._slot_all, weights=self._values(y, yp), minlength=size)
         return J[: self.nnz], J[self.nnz : 2 * self.nnz]
 
     def matrix(self, data):
@@ -625,7 +506,7 @@ class SwimmerDAE:
 
         def rows(U, w):
             _, _, Ft, Tt = self.hydro.loads(X, Z, zt, (0.0, 0.0, U), (0.0, 0.0, w))
-            return np.array(self.balances(Ft[2], Tt[2], U, w))
+            return np.array(self.bal.axial(Ft[2], Tt[2], U, w))
 
         r0 = rows(0.0, 0.0)
         A = np.column_stack([rows(1.0, 0.0) - r0, rows(0.0, 1.0) - r0])

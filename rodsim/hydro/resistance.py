@@ -34,9 +34,10 @@ def to_si(R, viscosity: float, length: float) -> np.ndarray:
     return np.asarray(R) * viscosity * length * s[:, None] * s[None, :]
 
 
-def rigid_resistance(dae) -> dict:
-    """``{"filament": 6x6, "swimmer": 6x6}`` (SI arrays) of the rigid reference shape of ``dae``
-    (:class:`rodsim.swimmer.SwimmerDAE`): its model's :meth:`~rodsim.hydro.base.HydroModel.resistance`."""
-    Rf, Rs = dae.hydro.resistance(dae.ref.x)
-    sc = dae.scales
-    return {"filament": to_si(Rf, sc.viscosity, sc.length), "swimmer": to_si(Rs, sc.viscosity, sc.length)}
+def rigid_resistance(R, scales) -> dict:
+    """``{"filament": 6x6, "swimmer": 6x6}`` (SI arrays) from a model's non-dimensional pair ``R = (R_filament,
+    R_swimmer)`` (:meth:`~rodsim.hydro.base.HydroModel.resistance` of the rigid reference shape) in the units
+    ``scales`` (:class:`rodsim.scales.Scales`)."""
+    Rf, Rs = R
+    mu, ell = scales.viscosity, scales.length
+    return {"filament": to_si(Rf, mu, ell), "swimmer": to_si(Rs, mu, ell)}

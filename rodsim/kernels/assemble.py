@@ -1,12 +1,12 @@
 """The swimmer's sparse Jacobian values in one compiled call, when its drag is the DAE's own RFT.
 
 :meth:`rodsim.swimmer.SwimmerDAE.jacobian_data` sums its entries into the CSC slots part by part
-(:meth:`~rodsim.swimmer.SwimmerDAE._values`: the rod's Hessian times ``-eps``, then each drag jet's
+(:func:`rodsim.assembly.values`: the rod's Hessian times ``-eps``, then each drag jet's
 gradient times its stencil's column scales, as many times as it feeds rows, then the border);
 through the Python layers that is ~0.3-0.7 ms a call on a few hundred nodes, as much as the
 Hessian's arithmetic. :func:`rft_jacobian` computes the same jets by the same kernels and adds
-the same products in the same order (:func:`jacobian_slots` says which parts, from
-:meth:`~rodsim.swimmer.SwimmerDAE._feeds`), so every slot gets the same sum; any other model goes
+the same products in the same order (the layout's ``plan`` says which parts,
+:class:`rodsim.assembly.Layout`), so every slot gets the same sum; any other model goes
 through :func:`rodsim.kernels.scatter.scatter_parts`.
 """
 
@@ -21,18 +21,18 @@ from .couple import force_jets as couple_force_jets
 from .drag import edge_jets, node_jets
 from .residual import unpack
 from .rod import hessian
-from .scatter import scatter_parts, scatter_scaled, scatter_times
+from .scatter import scatter_scaled, scatter_times
 
-__all__ = ["rft_jacobian", "jacobian_slots"]
-
-#: the parts' sources in :func:`rft_jacobian` (plan rows ``(source, component, repeats)``)
-_SOURCES = {"F": 0, "Tq": 1, "T": 2, "Qa": 3, "Qb": 4, "Tt": 5}
+__all__ = ["rft_jacobian", "rft_jacobian_slots"]
 
 
 @jit
 def rft_jacobian(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, emask, zp, rho, zr, e0, tbar, ubar,
                  ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA, plan, nscale, escale, border, slots, size):
-    """The slot sums (``size``,) of ``dF/dy`` and ``dF/dyp`` (:meth:`rodsim.swimmer.SwimmerDAE.jacobian_data`)."""
+    """The slot sums (``size``,) of ``dF/dy`` and ``dF/dyp`` (:meth:`rodsim.swimmer.SwimmerDAE.jacobian_data`).
+
+    ``plan``: the parts in order, rows ``(source, component, repeats)``, the sources numbered as in
+    :data:`rodsim.assembly.SOURCES` (``F, Tq, T, Qa, Qb, Tt``: 0 .. 5)."""
     X, dX, th, Xd, thd = unpack(y, yp, pos_idx, th_idx, xref, eps)
     Fv, Fg, Qv, Qg = node_jets(X, Xd, V, Om, wtm, wtp, wlm, wlp, zp, rho)
     Tv, Tg, Sv, Sg = edge_jets(X, thd, Om, zr, emask)
@@ -61,38 +61,27 @@ def rft_jacobian(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, e
     return out
 
 
-def _plan(dae):
-    """The parts' order of :meth:`rodsim.swimmer.SwimmerDAE._values` as plan rows, once per DAE."""
-    plan = getattr(dae, "_assemble_plan", None)
-    if plan is None:
-        node, edge = dae._feeds()
-        plan = np.array([(_SOURCES[name], c, len(rows)) for (name, c), rows in node + edge], dtype=np.int64)
-        dae._assemble_plan = plan
-    return plan
+def rft_jacobian_slots(dae, y, yp) -> np.ndarray:
+    """``np.bincount(dae._slot_all, weights=dae._values(y, yp), minlength=2 nnz + 1)`` by :func:`rft_jacobian`, the
+    same sums in the same order, for a DAE whose model is its own RFT (the DAE's gate, ``_single_call``).
 
-
-def jacobian_slots(dae, y, yp) -> np.ndarray:
-    """``np.bincount(dae._slot_all, weights=dae._values(y, yp), minlength=2 nnz + 1)``, the same sums in the same
-    order: :func:`rft_jacobian` for the DAE's own RFT, else :func:`rodsim.kernels.scatter.scatter_parts`."""
+    Reads the DAE's layout as data (:class:`rodsim.assembly.Layout`: ``_maps``, ``_assemble_plan``, ``_slot_all``).
+    """
     size = 2 * dae.nnz + 1
-    if not (dae.hydro is dae._own_rft and np.isrealobj(y) and np.isrealobj(yp)):
-        return scatter_parts(dae._slot_all, size, dae._values(y, yp, parts=True))
     y = np.array(y, dtype=float)  # writable copies: IDA's vectors are read-only (one kernel signature)
     yp = np.zeros(dae.n) if yp is None else np.array(yp, dtype=float)
     # the same state asked again (measured: 4 of a default run's 31 Jacobians, the stability check's and
     # the inextensible stage's at each level's steady state): the last sums, kept read-only
     key = y.tobytes() + yp.tobytes()
-    memo = getattr(dae, "_jacobian_memo", None)
+    memo = dae._jacobian_memo
     if memo is not None and memo[0] == key:
         return memo[1]
-    if dae._maps is None:
-        dae._maps = dae._stencil_maps()
     (_, nscale, _), (_, escale, _) = dae._maps
     V, Om, e, n, wrel = dae.kinematics_of(y[dae.kin_idx])
     border = np.array(dae._border_entries(SimpleNamespace(e=e, Omega=Om))[3], dtype=float)  # the fields it reads
     hy = dae.hydro
     J = rft_jacobian(y, yp, dae.pos_idx, dae.th_idx, dae.ref.x, float(dae.eps), V, Om, *hy._weights(dae.N),
-                     float(hy.zeta_perp), float(hy.rho), float(hy.zeta_r), *dae.ref.kernel_args, _plan(dae),
+                     float(hy.zeta_perp), float(hy.rho), float(hy.zeta_r), *dae.ref.kernel_args, dae._assemble_plan,
                      np.ascontiguousarray(nscale, dtype=float), np.ascontiguousarray(escale, dtype=float), border,
                      dae._slot_all, size)
     J.flags.writeable = False  # callers read the values (every one copies what it keeps)

@@ -40,7 +40,10 @@ def prepare() -> float:
     Jy, Jyp = d.jacobian_data(y, yp)
     from .scatter import scatter_parts
 
-    scatter_parts(d._slot_all, 2 * d.nnz + 1, d._values(y, yp, parts=True))  # other models' Jacobians
+    from ..assembly import values
+
+    # other models' Jacobians: the layered values at the state unpacked above, scattered
+    scatter_parts(d._slot_all, 2 * d.nnz + 1, values(d, st, d._border_entries(st)[3], parts=True))
     from .guards import largest_norms, min_edge_cosine
     from .sparse import pencil_matvec
 

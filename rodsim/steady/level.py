@@ -235,7 +235,7 @@ def level(built: Built, start: Start, numerics, deadline: float) -> Level:
     view = View(st, dae.reported(st), (dae.rotation_rate(pol.y), dae.wobble_rate(pol.y)) if checked else None)
     ver = verdict(dae, pol.y, numerics, deadline, pol.status, pol.message, pol.operator, view.rates)
     fields = steady_fields(dae, pol.y, view)
-    resistance = rigid_resistance(dae)
+    resistance = rigid_resistance(dae.hydro.resistance(dae.ref.x), dae.scales)  # of the rigid reference shape
     return Level(dae, pol.y, ver.status, ver.message, pol.path, built.U0, built.omega0,
                  time.perf_counter() - built.t0, pol.iterations, pol.newton, ver.stability, fields, pol.fallback,
                  resistance, operator=pol.operator)
@@ -257,7 +257,8 @@ def roundoff_level(built: Built, roundoff: float, limit: float) -> Level:
     fields["dr"] = np.full_like(fields["dr"], math.nan)
     msg = message("below_roundoff", P=dae.swimmer.P, roundoff=roundoff, limit=limit)
     return Level(dae, y, NOT_STEADY, msg, PATH_NONE, built.U0, built.omega0, time.perf_counter() - built.t0,
-                 fields=fields, resistance=rigid_resistance(dae), roundoff=roundoff)
+                 fields=fields, resistance=rigid_resistance(dae.hydro.resistance(dae.ref.x), dae.scales),
+                 roundoff=roundoff)
 
 
 def base_level(swimmer, numerics, deadline: float, transient_samples: int = 0, on_step=None,

@@ -39,9 +39,9 @@ def linear_response_size(dae, y_rigid) -> float:
     from scipy.sparse.linalg import splu
 
     # a DAE's set-up does not change: the same y_rigid gives the same number, asked twice per run (the
-    # base level's round-off and IDA's atol)
+    # base level's round-off and IDA's atol); the DAE keeps the last one (declared in its set-up)
     key = np.asarray(y_rigid, dtype=float).tobytes()
-    memo = getattr(dae, "_linear_response_memo", None)
+    memo = dae._linear_response_memo
     if memo is not None and memo[0] == key:
         return memo[1]
     zero = np.zeros(dae.n)
