@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["rigid_resistance", "to_si"]
+__all__ = ["rigid_resistance", "si_resistance", "to_si"]
 
 
 def to_si(R, viscosity: float, length: float) -> np.ndarray:
@@ -34,10 +34,15 @@ def to_si(R, viscosity: float, length: float) -> np.ndarray:
     return np.asarray(R) * viscosity * length * s[:, None] * s[None, :]
 
 
-def rigid_resistance(R, scales) -> dict:
+def si_resistance(R, scales) -> dict:
     """``{"filament": 6x6, "swimmer": 6x6}`` (SI arrays) from a model's non-dimensional pair ``R = (R_filament,
-    R_swimmer)`` (:meth:`~rodsim.hydro.base.HydroModel.resistance` of the rigid reference shape) in the units
-    ``scales`` (:class:`rodsim.scales.Scales`)."""
+    R_swimmer)`` (:meth:`~rodsim.hydro.base.HydroModel.resistance`) in the units ``scales``
+    (:class:`rodsim.scales.Scales`)."""
     Rf, Rs = R
     mu, ell = scales.viscosity, scales.length
     return {"filament": to_si(Rf, mu, ell), "swimmer": to_si(Rs, mu, ell)}
+
+
+def rigid_resistance(dae) -> dict:
+    """:func:`si_resistance` of the rigid reference shape of ``dae`` (:class:`rodsim.swimmer.SwimmerDAE`)."""
+    return si_resistance(dae.hydro.resistance(dae.ref.x), dae.scales)

@@ -17,7 +17,7 @@ outcomes before it as data:
 * :func:`rodsim.steady.fields.steady_fields` (SI fields) and the rigid resistance; the polished state is
   read once (a :class:`~rodsim.steady.fields.View`) and passed to the verdict (its rates) and the fields
   as data
-  (:func:`rodsim.hydro.resistance.rigid_resistance`);
+  (:func:`rodsim.hydro.resistance.si_resistance` of the model's own, handed over as data);
 * stretching (:func:`rodsim.steady.stretching.stretching`) -> :class:`Level`: a steady level's
   inextensible limit ``EA -> infinity`` (:mod:`rodsim.steady.inextensible`, issue 24) beside its physical
   state (``swimmer.stretching`` says which is reported, ``fields_other`` holds the other) and its steady
@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..hydro.resistance import rigid_resistance
+from ..hydro.resistance import si_resistance
 from ..status import NOT_STEADY, PATH_NEWTON_CONTINUATION, PATH_NONE, STEADY, message
 from ..swimmer import SwimmerDAE
 from .build import Built, build, rigid_state
@@ -235,7 +235,7 @@ def level(built: Built, start: Start, numerics, deadline: float) -> Level:
     view = View(st, dae.reported(st), (dae.rotation_rate(pol.y), dae.wobble_rate(pol.y)) if checked else None)
     ver = verdict(dae, pol.y, numerics, deadline, pol.status, pol.message, pol.operator, view.rates)
     fields = steady_fields(dae, pol.y, view)
-    resistance = rigid_resistance(dae.hydro.resistance(dae.ref.x), dae.scales)  # of the rigid reference shape
+    resistance = si_resistance(dae.hydro.resistance(dae.ref.x), dae.scales)  # of the rigid reference shape
     return Level(dae, pol.y, ver.status, ver.message, pol.path, built.U0, built.omega0,
                  time.perf_counter() - built.t0, pol.iterations, pol.newton, ver.stability, fields, pol.fallback,
                  resistance, operator=pol.operator)
@@ -257,7 +257,7 @@ def roundoff_level(built: Built, roundoff: float, limit: float) -> Level:
     fields["dr"] = np.full_like(fields["dr"], math.nan)
     msg = message("below_roundoff", P=dae.swimmer.P, roundoff=roundoff, limit=limit)
     return Level(dae, y, NOT_STEADY, msg, PATH_NONE, built.U0, built.omega0, time.perf_counter() - built.t0,
-                 fields=fields, resistance=rigid_resistance(dae.hydro.resistance(dae.ref.x), dae.scales),
+                 fields=fields, resistance=si_resistance(dae.hydro.resistance(dae.ref.x), dae.scales),
                  roundoff=roundoff)
 
 
