@@ -36,7 +36,7 @@ import contextvars
 import math
 import time
 
-__all__ = ["WallTimeExceeded", "Budget", "within", "check", "remaining", "timed", "checked_operator", "dense_flops", "FAST_FLOPS",
+__all__ = ["WallTimeExceeded", "Budget", "within", "check", "remaining", "timed", "dense_flops", "FAST_FLOPS",
            "OPTIMISM"]
 
 _DEADLINE: contextvars.ContextVar[tuple | None] = contextvars.ContextVar("rodsim_deadline", default=None)
@@ -177,14 +177,3 @@ def timed(kind: str, n: int, fn, *args, what: str = "", nrhs: int = 0, **kwargs)
     return out
 
 
-def checked_operator(op, what: str = "during the eigenvalue search"):
-    """``op`` (a scipy ``LinearOperator``) with :func:`check` before each product (ARPACK's iterations)."""
-    if _DEADLINE.get() is None:
-        return op
-    from scipy.sparse.linalg import LinearOperator
-
-    def mv(v):
-        check(what)
-        return op.matvec(v)
-
-    return LinearOperator(op.shape, matvec=mv, dtype=op.dtype)

@@ -129,6 +129,10 @@ def _dense(A, B):
     return lam[np.isfinite(lam)]
 
 
+#: where a deadline that runs out during the shift-invert products says it stopped
+_SEARCH = "during the eigenvalue search"
+
+
 def _shift_invert(A, B, sigma, k):
     from scipy.sparse.linalg import LinearOperator, eigs, splu
 
@@ -142,19 +146,26 @@ def _shift_invert(A, B, sigma, k):
         def Bv(v):  # real B on a complex vector without a complex copy of B
             return B @ v if dtype is float else B @ v.real + 1j * (B @ v.imag)
 
-        op = LinearOperator(A.shape, matvec=lambda v: -sla.lu_solve(lud, Bv(v), check_finite=False), dtype=dtype)
+        def dense_product(v):  # ARPACK's iterations: the deadline checked before each product
+            _deadline.check(_SEARCH)
+            return -sla.lu_solve(lud, Bv(v), check_finite=False)
+
+        op = LinearOperator(A.shape, matvec=dense_product, dtype=dtype)
         v0 = np.random.default_rng(0).standard_normal(A.shape[0]).astype(dtype)
-        op = _deadline.checked_operator(op)
         mu = eigs(op, k=k, which="LM", return_eigenvectors=False, tol=1e-10, maxiter=5000, v0=v0)
         mu = mu[np.abs(mu) > 1e-12 * np.max(np.abs(mu))]
         return sigma + 1.0 / mu
     K = (A + sigma * B).astype(dtype).tocsc()
     lu = splu(K, permc_spec=PERMC)
     Bt = B.astype(dtype)
-    op = LinearOperator(A.shape, matvec=lambda v: -lu.solve(Bt @ v), dtype=dtype)
+
+    def product(v):  # ARPACK's iterations: the deadline checked before each product
+        _deadline.check(_SEARCH)
+        return -lu.solve(Bt @ v)
+
+    op = LinearOperator(A.shape, matvec=product, dtype=dtype)
     # a fixed start vector: ARPACK's random one makes the last digits differ run to run
     v0 = np.random.default_rng(0).standard_normal(A.shape[0]).astype(dtype)
-    op = _deadline.checked_operator(op)
     mu = eigs(op, k=k, which="LM", return_eigenvectors=False, tol=ARPACK_TOL, maxiter=5000, v0=v0)
     # Ritz values far below the largest are round-off of the solves with A + sigma B (noise
     # ~ cond eps max|mu|: at a shift next to an eigenvalue they came out with positive real parts)
