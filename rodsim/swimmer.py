@@ -39,13 +39,13 @@ Shape, twist and the orientation ``x, y`` are differential, ``V``, ``Omega``
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
 
-from . import assembly
-from . import kernels
+from . import assembly, kernels
 from .balances import Balances
 from .hydro import head as _head
 from .hydro import model_class
@@ -168,17 +168,17 @@ class SwimmerDAE:
         self._keep, self.nnz, self._slot_y, self._slot_yp, self._rate, self._slot_all = jl[3:9]
         self.sparsity, self.csr = jl.sparsity.copy(), jl.csr
         sc = self.scales = Scales.of(swimmer)
-        units = {"U": sc.speed, "omega": sc.rate, "Vx": sc.speed, "Vy": sc.speed, "Vz": sc.speed,
-                 "Omega_x": sc.rate, "Omega_y": sc.rate, "Omega_z": sc.rate, "ex": 1.0, "ey": 1.0,
-                 "omega_rel": sc.rate}
-        #: SI value of one unit of each kinematic unknown
-        self.kin_units = np.array([units[k] for k in self.kin_names])
         self.zperp = swimmer.zeta_perp / swimmer.viscosity
         self.rho = swimmer.rho
         self.zr = swimmer.zeta_r / (swimmer.viscosity * sc.length**2)
         self.a = swimmer.head_radius / sc.length
         self.EI = sc.stiffness(swimmer.EI)
         self.omega_given = swimmer.rotation_rate * sc.time if swimmer.mode == "rotation" else 0.0
+        units = {"U": sc.speed, "omega": sc.rate, "Vx": sc.speed, "Vy": sc.speed, "Vz": sc.speed,
+                 "Omega_x": sc.rate, "Omega_y": sc.rate, "Omega_z": sc.rate, "ex": 1.0, "ey": 1.0,
+                 "omega_rel": sc.rate}
+        #: SI value of one unit of each kinematic unknown
+        self.kin_units = np.array([units[k] for k in self.kin_names])
         self.bal = Balances(self.mode, self.held, self.sign_M, self.omega_given, self.a)
         ell = sc.length
         self.phase = float(phase)
@@ -415,7 +415,8 @@ class SwimmerDAE:
         size = 2 * self.nnz + 1
         if self._single_call(y, yp):  # the same sums in the same order, without forming the values
             from .kernels.assemble import rft_jacobian_slots
-            J = rft_jacobian_slots(self, y, yp)
+            kin = self.kinematics_of(y[self.kin_idx])  # and the kinematic rows' entries at it, as data
+            J = rft_jacobian_slots(self, y, yp, kin, self._border_entries(SimpleNamespace(e=kin[2], Omega=kin[1]))[3])
         elif kernels.compiled():
             from .kernels.scatter import scatter_parts
             J = scatter_parts(self._slot_all, size, self._values(y, yp, parts=True))

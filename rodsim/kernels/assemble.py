@@ -12,8 +12,6 @@ through :func:`rodsim.kernels.scatter.scatter_parts`.
 
 from __future__ import annotations
 
-from types import SimpleNamespace
-
 import numpy as np
 
 from ._jit import jit
@@ -61,11 +59,13 @@ def rft_jacobian(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, e
     return out
 
 
-def rft_jacobian_slots(dae, y, yp) -> np.ndarray:
+def rft_jacobian_slots(dae, y, yp, kin, border) -> np.ndarray:
     """``np.bincount(dae._slot_all, weights=dae._values(y, yp), minlength=2 nnz + 1)`` by :func:`rft_jacobian`, the
     same sums in the same order, for a DAE whose model is its own RFT (the DAE's gate, ``_single_call``).
 
-    Reads the DAE's layout as data (:class:`rodsim.assembly.Layout`: ``_maps``, ``_assemble_plan``, ``_slot_all``).
+    ``kin``: the kinematics at ``y`` (``dae.kinematics_of``), ``border``: the kinematic rows' values there
+    (``dae._border_entries``); the DAE's layout is read as data (:class:`rodsim.assembly.Layout`: ``_maps``,
+    ``_assemble_plan``, ``_slot_all``).
     """
     size = 2 * dae.nnz + 1
     y = np.array(y, dtype=float)  # writable copies: IDA's vectors are read-only (one kernel signature)
@@ -77,8 +77,8 @@ def rft_jacobian_slots(dae, y, yp) -> np.ndarray:
     if memo is not None and memo[0] == key:
         return memo[1]
     (_, nscale, _), (_, escale, _) = dae._maps
-    V, Om, e, n, wrel = dae.kinematics_of(y[dae.kin_idx])
-    border = np.array(dae._border_entries(SimpleNamespace(e=e, Omega=Om))[3], dtype=float)  # the fields it reads
+    V, Om = kin[0], kin[1]
+    border = np.array(border, dtype=float)
     hy = dae.hydro
     J = rft_jacobian(y, yp, dae.pos_idx, dae.th_idx, dae.ref.x, float(dae.eps), V, Om, *hy._weights(dae.N),
                      float(hy.zeta_perp), float(hy.rho), float(hy.zeta_r), *dae.ref.kernel_args, dae._assemble_plan,
