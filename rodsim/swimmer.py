@@ -12,7 +12,7 @@ Nodes 0, 1 and the twist of edge 0 are clamped to the head; the last node is a
 drag-free ghost beyond the free end (``SwimmerDAE.FREE_END``). The body frame
 moves rigidly with the velocity ``V`` of its origin and the angular velocity
 ``Omega``; which of their components are unknowns and which balances close
-them is the *motion* (``Swimmer.motion``):
+them is the *motion* (``Swimmer.motion``; the balance rows: :class:`rodsim.balances.Balances`):
 
 * ``axial`` (the paper's): kinematics ``[U, omega]``, ``V = U e_z``,
   ``Omega = omega e_z``; the ``U`` row is the z-force balance (eq. ForceBalance /
