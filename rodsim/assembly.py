@@ -11,8 +11,8 @@ state's values in that order, which one scatter sums into the slots
 (:func:`rodsim.kernels.scatter.scatter_parts`; for the DAE's own RFT in one compiled call,
 :func:`rodsim.kernels.assemble.rft_jacobian`, by the layout's ``plan``).
 
-The functions read the DAE's index data (``N``, ``_full2free``, ``kin_cols``, ``drag_rows``, ``eps``)
-and are handed the state and the kinematic rows' entries as data.
+The functions read the DAE's index data (``N``, ``_full2free``, ``kin_cols``, ``drag_rows``, ``eps``; the DAE
+keeps its layout as ``jacobian_layout``) and are handed the state and the kinematic rows' entries as data.
 """
 
 from __future__ import annotations
@@ -146,8 +146,9 @@ def values(dae, st, border, parts=False):
     """Jacobian entries' values at the state ``st`` (:meth:`rodsim.swimmer.SwimmerDAE.unpack`) in the order of
     :func:`pattern`; ``border``: the kinematic rows' values. ``parts``: as ``(values, scale, repeats)``, whose
     ``values * scale`` repeated concatenate to them (:func:`rodsim.kernels.scatter.scatter_parts`)."""
-    (_, nscale, _), (_, escale, _) = dae._maps
-    node, edge = dae._feeds
+    lay = dae.jacobian_layout
+    (_, nscale, _), (_, escale, _) = lay.maps
+    node, edge = lay.feeds
     # drag: first-order jets over the local variables of each node / edge stencil
     (F, Tq), (T, Tt) = dae.hydro.jets(st.X, st.Xd, st.thd, st.V, st.Omega)
     # elastic: -Hessian, columns scaled by eps; the couples' forces as jets over the drag stencils

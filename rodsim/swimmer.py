@@ -163,8 +163,7 @@ class SwimmerDAE:
         # set-up in one pass, data flowing one way: the unknowns and the Jacobian's layout (index data, no
         # units), then the units, the geometry (the layout and the rod's reference) and the drag model on it
         self._setup_unknowns(self.FREE_END != "node")
-        jl = assembly.layout(self, self._border_entries(None)[:3])
-        self._maps, self._feeds, self._assemble_plan = jl.maps, jl.feeds, jl.plan
+        jl = self.jacobian_layout = assembly.layout(self, self._border_entries(None)[:3])
         self._keep, self.nnz, self._slot_y, self._slot_yp, self._rate, self._slot_all = jl[3:9]
         self.sparsity, self.csr = jl.sparsity.copy(), jl.csr
         sc = self.scales = Scales.of(swimmer)

@@ -64,8 +64,8 @@ def rft_jacobian_slots(dae, y, yp, kin, border) -> np.ndarray:
     same sums in the same order, for a DAE whose model is its own RFT (the DAE's gate, ``_single_call``).
 
     ``kin``: the kinematics at ``y`` (``dae.kinematics_of``), ``border``: the kinematic rows' values there
-    (``dae._border_entries``); the DAE's layout is read as data (:class:`rodsim.assembly.Layout`: ``_maps``,
-    ``_assemble_plan``, ``_slot_all``).
+    (``dae._border_entries``); the DAE's layout is read as data (``dae.jacobian_layout``,
+    :class:`rodsim.assembly.Layout`: the stencils' scales, the ``plan``, the slots).
     """
     size = 2 * dae.nnz + 1
     y = np.array(y, dtype=float)  # writable copies: IDA's vectors are read-only (one kernel signature)
@@ -76,14 +76,15 @@ def rft_jacobian_slots(dae, y, yp, kin, border) -> np.ndarray:
     memo = dae._jacobian_memo
     if memo is not None and memo[0] == key:
         return memo[1]
-    (_, nscale, _), (_, escale, _) = dae._maps
+    lay = dae.jacobian_layout
+    (_, nscale, _), (_, escale, _) = lay.maps
     V, Om = kin[0], kin[1]
     border = np.array(border, dtype=float)
     hy = dae.hydro
     J = rft_jacobian(y, yp, dae.pos_idx, dae.th_idx, dae.ref.x, float(dae.eps), V, Om, *hy._weights(dae.N),
-                     float(hy.zeta_perp), float(hy.rho), float(hy.zeta_r), *dae.ref.kernel_args, dae._assemble_plan,
+                     float(hy.zeta_perp), float(hy.rho), float(hy.zeta_r), *dae.ref.kernel_args, lay.plan,
                      np.ascontiguousarray(nscale, dtype=float), np.ascontiguousarray(escale, dtype=float), border,
-                     dae._slot_all, size)
+                     lay.slot_all, size)
     J.flags.writeable = False  # callers read the values (every one copies what it keeps)
     dae._jacobian_memo = (key, J)
     return J
