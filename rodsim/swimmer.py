@@ -142,9 +142,11 @@ class SwimmerDAE:
             return np.vstack([np.zeros(3), dX[1:]])
         return np.vstack([np.zeros(3), dX[1:-1], 0.5 * (dX[-2] + dX[-1])])
 
-    def __init__(self, swimmer: Swimmer, numerics: Numerics, *, phase: float = 0.0):
+    def __init__(self, swimmer: Swimmer, numerics: Numerics, *, phase: float = 0.0, single_calls: bool = True):
         """``phase`` (rad, internal: the invariance tests) turns the reference helix about its axis,
-        ``r0 -> R_z(phase) r0`` (the head is on the axis, so the swimmer is the same one, turned)."""
+        ``r0 -> R_z(phase) r0`` (the head is on the axis, so the swimmer is the same one, turned).
+        ``single_calls=False``: the layered path (every other model's) even when the model is the DAE's own RFT
+        (:meth:`_single_call`; the kernels' warm-up, :func:`rodsim.kernels.warmup.prepare`)."""
         self.swimmer = swimmer
         self.numerics = numerics
         N = self.N = numerics.nodes_for(swimmer)
@@ -191,7 +193,8 @@ class SwimmerDAE:
         local = RFT(self.zperp, self.rho, self.zr, self.weights, head_radius=self.a, motor=self.mode == "motor",
                     motor_torque=self.sign_M)
         self.hydro = model_class(swimmer.hydrodynamics).build(swimmer, sc, local)
-        self._own_rft = local if self.hydro is local else None  # while it is the model: single compiled calls
+        # while it is the model: single compiled calls
+        self._own_rft = local if self.hydro is local and single_calls else None
 
     def _setup_unknowns(self, centred_end: bool):
         """Index maps of the shape unknowns and of the kinematic block (see the module docstring)."""
@@ -416,11 +419,14 @@ class SwimmerDAE:
             from .kernels.assemble import rft_jacobian_slots
             kin = self.kinematics_of(y[self.kin_idx])  # and the kinematic rows' entries at it, as data
             J = rft_jacobian_slots(self, y, yp, kin, self._border_entries(SimpleNamespace(e=kin[2], Omega=kin[1]))[3])
-        elif kernels.compiled():
-            from .kernels.scatter import scatter_parts
-            J = scatter_parts(self._slot_all, size, self._values(y, yp, parts=True))
-        else:
-            J = np.bincount(self._slot_all, weights=self._values(y, yp), minlength=size)
+        else:  # the layered values at the unpacked state, summed into the slots
+            st, compiled = self.unpack(y, yp), kernels.compiled()
+            vals = assembly.values(self, st, self._border_entries(st)[3], parts=compiled)
+            if compiled:
+                from .kernels.scatter import scatter_parts
+                J = scatter_parts(self._slot_all, size, vals)
+            else:
+                J = np.bincount(self._slot_all, weights=vals, minlength=size)
         return J[: self.nnz], J[self.nnz : 2 * self.nnz]
 
     def matrix(self, data):

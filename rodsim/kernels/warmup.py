@@ -25,26 +25,24 @@ def prepare() -> float:
     """
     if _DONE["ok"] or not compiled():
         return 0.0
-    from ..assembly import values
     from ..params import Numerics, preset
-    from ..rod import energy
     from ..swimmer import SwimmerDAE
     from .guards import largest_norms, min_edge_cosine
-    from .scatter import scatter_parts
     from .sparse import pencil_matvec
 
     t0 = time.perf_counter()
     _DONE["ok"] = True
-    d = SwimmerDAE(preset("abf"), Numerics(nodes=12))
+    sw, nu = preset("abf"), Numerics(nodes=12)
+    d = SwimmerDAE(sw, nu)
     y, yp = d.initial_state(), np.zeros(d.n)
     # the DAE's own RFT: its residual and Jacobian in one compiled call each
     d.residual(y, yp)
     Jy, Jyp = d.jacobian_data(y, yp)
-    # every other model's path (and the rod's forces of the inextensible stage): the layered loads of the rod
-    # and the layered Jacobian values at the same state, scattered
-    st = d.unpack(y, yp)
-    energy.forces(d.ref, st.dX, st.th, np.zeros(d.N - 1))
-    scatter_parts(d._slot_all, 2 * d.nnz + 1, values(d, st, d._border_entries(st)[3], parts=True))
+    # every other model's path (and the rod's forces of the inextensible stage): the same DAE's layered residual
+    # and Jacobian (the model's loads and jets, the rod's forces and Hessian, the values scattered)
+    layered = SwimmerDAE(sw, nu, single_calls=False)
+    layered.residual(y, yp)
+    layered.jacobian_data(y, yp)
     # IDA's J v, edge-turn and shape-rate checks (rodsim.steady.ida), with the arguments it passes
     indptr, indices, perm = d.csr
     pencil_matvec(indptr, indices, Jy[perm], Jyp[perm], y, 1.0, np.empty(d.n))
