@@ -27,23 +27,22 @@ def prepare() -> float:
         return 0.0
     from ..params import Numerics, preset
     from ..swimmer import SwimmerDAE
-
-    t0 = time.perf_counter()
-    _DONE["ok"] = True
-    d = SwimmerDAE(preset("abf"), Numerics(nodes=12))
-    y, yp = d.initial_state(), np.zeros(d.n)
-    d.residual(y, yp)
-    from ..rod import energy
-
-    st = d.unpack(y, yp)  # the rod's forces also outside the residual's single call (fields, theory)
-    energy.forces(d.ref, st.dX, st.th, np.zeros(d.N - 1))
-    Jy, Jyp = d.jacobian_data(y, yp)
-    from .scatter import scatter_parts
-
-    scatter_parts(d._slot_all, 2 * d.nnz + 1, d._values(y, yp, parts=True))  # other models' Jacobians
     from .guards import largest_norms, min_edge_cosine
     from .sparse import pencil_matvec
 
+    t0 = time.perf_counter()
+    _DONE["ok"] = True
+    sw, nu = preset("abf"), Numerics(nodes=12)
+    d = SwimmerDAE(sw, nu)
+    y, yp = d.initial_state(), np.zeros(d.n)
+    # the DAE's own RFT: its residual and Jacobian in one compiled call each
+    d.residual(y, yp)
+    Jy, Jyp = d.jacobian_data(y, yp)
+    # every other model's path (and the rod's forces of the inextensible stage): the same DAE's layered residual
+    # and Jacobian (the model's loads and jets, the rod's forces and Hessian, the values scattered)
+    layered = SwimmerDAE(sw, nu, single_calls=False)
+    layered.residual(y, yp)
+    layered.jacobian_data(y, yp)
     # IDA's J v, edge-turn and shape-rate checks (rodsim.steady.ida), with the arguments it passes
     indptr, indices, perm = d.csr
     pencil_matvec(indptr, indices, Jy[perm], Jyp[perm], y, 1.0, np.empty(d.n))
