@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Callable
 
 __all__ = ["TMP_PREFIX", "EXIT_OUTPUT", "OutputError", "atomic_write", "atomic_write_bytes", "atomic_write_text",
-           "atomic_write_png", "batch", "fsync_paths"]
+           "atomic_write_png", "png_bytes", "batch", "fsync_paths"]
 
 TMP_PREFIX = ".rodsim-tmp-"
 #: exit status of every command whose output could not be written (disk full, read-only, I/O error);
@@ -189,16 +189,31 @@ def atomic_write_text(path, text: str, durable: bool = True) -> Path:
     return atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"), durable)
 
 
-def atomic_write_png(path, fig, dpi: int = 110) -> Path:
-    """The matplotlib figure ``fig`` as a PNG at ``path`` (``bbox_inches="tight"``), atomically; then closed."""
+def png_bytes(fig, dpi: int = 110) -> bytes:
+    """The matplotlib figure ``fig`` as PNG bytes, laid out once and drawn once; then closed.
+
+    ``savefig`` of a figure with a layout engine draws it once to lay it out and once into the image,
+    and ``bbox_inches="tight"`` adds a third pass for the tight box. Here the layout engine (constrained,
+    tight) runs once at the saving ``dpi`` and is then removed, so ``savefig`` draws only the image. The
+    image is the figure's own size, ``figsize x dpi``: the layout engines keep every label inside it.
+    """
     import io
 
     import matplotlib.pyplot as plt
 
-    buf = io.BytesIO()
     try:
-        fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
-        out = atomic_write_bytes(path, buf.getvalue())
+        fig.set_dpi(dpi)
+        engine = fig.get_layout_engine()
+        if engine is not None:
+            engine.execute(fig)  # the layout at the image's dpi (a placeholder engine does nothing)
+            fig.set_layout_engine(None)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=dpi)
+        return buf.getvalue()
     finally:
         plt.close(fig)
-    return out
+
+
+def atomic_write_png(path, fig, dpi: int = 110) -> Path:
+    """The matplotlib figure ``fig`` as a PNG at ``path`` (:func:`png_bytes`), atomically; then closed."""
+    return atomic_write_bytes(path, png_bytes(fig, dpi))

@@ -113,63 +113,65 @@ def _pm(v, e):
     return f"{v:.4g}" + (f" ± {e:.1g}" if math.isfinite(e) and e > 0 else "")
 
 
-def _figures(prs, out: Path) -> list[Path]:
-    """Per group: the values under both hydrodynamics with their error bars (top), and the magnitudes that decide
-    which error dominates (bottom, relative to |RFT|): asymptotic and model error beside the two error estimates
-    (the bars of the top row, which are mostly too small to see there)."""
+def _group_figure(g, ps):
+    """One group's figure: the values under both hydrodynamics with their error bars (top), and the magnitudes
+    that decide which error dominates (bottom, relative to |RFT|): asymptotic and model error beside the two
+    error estimates (the bars of the top row, which are mostly too small to see there). ``ps``: its pairs."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..atomic import atomic_write_png
+    shown = (QUANTITIES[1], QUANTITIES[2], QUANTITIES[3], QUANTITIES[4])
+    al = np.array([_f(p[0].get("alpha_deg")) for p in ps])
+    fig, axs = plt.subplots(2, len(shown), figsize=(4.2 * len(shown), 6.6), sharex=True, layout="tight")
+    for j, (q, label, fo) in enumerate(shown):
+        ax, bx = axs[0, j], axs[1, j]
+        for which, mk, name in ((0, "o-", "RFT"), (1, "s-", "SBT")):
+            v = np.array([_f(p[which].get(q)) for p in ps])
+            e = np.array([_f(p[which].get(f"ee_{q}")) for p in ps])
+            ax.errorbar(al, v, yerr=np.where(np.isfinite(e), e, 0.0), fmt=mk, ms=4, capsize=3, label=name)
+        if fo:
+            ax.plot(al, [_f(p[0].get(fo)) for p in ps], "k--", lw=1, label="first order (RFT)")
+        ax.set_title(label)
+        ax.axhline(0.0, color="0.7", lw=0.5)
+        ref = np.array([abs(_f(p[0].get(q))) for p in ps])
+        ref = np.where(ref > 0, ref, np.nan)
+        ea = np.array([dominant(a, b, q, fo)[0] for a, b in ps]) / ref
+        em = np.array([dominant(a, b, q, fo)[1] for a, b in ps]) / ref
+        if fo:
+            bx.semilogy(al, ea, "k^-", ms=4, label="asymptotic |RFT - first order|")
+        bx.semilogy(al, em, "mD-", ms=4, label="model |SBT - RFT|")
+        for which, mk, name in ((0, "o:", "RFT error estimate"), (1, "s:", "SBT error estimate")):
+            e = np.array([_f(p[which].get(f"ee_{q}")) for p in ps]) / ref
+            bx.semilogy(al, e, mk, ms=4, label=name)
+        bx.set_xlabel("helix angle [deg]")
+        bx.set_ylabel("relative to |RFT|")
+    axs[0, 0].legend(fontsize=7)
+    axs[1, 0].legend(fontsize=7)
+    fig.suptitle(f"{g}: RFT and SBT (top: values with their error bars; bottom: which error dominates)")
+    return fig
+
+
+def figure_specs(prs) -> list:
+    """One :class:`rodsim.campaign.report.section.Figure` per group of the pairs ``prs`` (:func:`_group_figure`)."""
+    from .report.section import Figure
 
     groups = defaultdict(list)
     for a, b in prs:
         groups[a.get("group")].append((a, b))
-    files = []
-    shown = (QUANTITIES[1], QUANTITIES[2], QUANTITIES[3], QUANTITIES[4])
-    for g, ps in groups.items():
-        ps = sorted(ps, key=lambda p: _f(p[0].get("alpha_deg")))
-        al = np.array([_f(p[0].get("alpha_deg")) for p in ps])
-        fig, axs = plt.subplots(2, len(shown), figsize=(4.2 * len(shown), 6.6), sharex=True)
-        for j, (q, label, fo) in enumerate(shown):
-            ax, bx = axs[0, j], axs[1, j]
-            for which, mk, name in ((0, "o-", "RFT"), (1, "s-", "SBT")):
-                v = np.array([_f(p[which].get(q)) for p in ps])
-                e = np.array([_f(p[which].get(f"ee_{q}")) for p in ps])
-                ax.errorbar(al, v, yerr=np.where(np.isfinite(e), e, 0.0), fmt=mk, ms=4, capsize=3, label=name)
-            if fo:
-                ax.plot(al, [_f(p[0].get(fo)) for p in ps], "k--", lw=1, label="first order (RFT)")
-            ax.set_title(label)
-            ax.axhline(0.0, color="0.7", lw=0.5)
-            ref = np.array([abs(_f(p[0].get(q))) for p in ps])
-            ref = np.where(ref > 0, ref, np.nan)
-            ea = np.array([dominant(a, b, q, fo)[0] for a, b in ps]) / ref
-            em = np.array([dominant(a, b, q, fo)[1] for a, b in ps]) / ref
-            if fo:
-                bx.semilogy(al, ea, "k^-", ms=4, label="asymptotic |RFT - first order|")
-            bx.semilogy(al, em, "mD-", ms=4, label="model |SBT - RFT|")
-            for which, mk, name in ((0, "o:", "RFT error estimate"), (1, "s:", "SBT error estimate")):
-                e = np.array([_f(p[which].get(f"ee_{q}")) for p in ps]) / ref
-                bx.semilogy(al, e, mk, ms=4, label=name)
-            bx.set_xlabel("helix angle [deg]")
-            bx.set_ylabel("relative to |RFT|")
-        axs[0, 0].legend(fontsize=7)
-        axs[1, 0].legend(fontsize=7)
-        fig.suptitle(f"{g}: RFT and SBT (top: values with their error bars; bottom: which error dominates)")
-        fig.tight_layout()
-        path = out / f"hydrodynamics_{g}.png"
-        atomic_write_png(path, fig)
-        files.append(path)
-    return files
+    return [Figure(f"hydrodynamics_{g}.png", _group_figure,
+                   dict(g=g, ps=sorted(ps, key=lambda p: _f(p[0].get("alpha_deg")))))
+            for g, ps in groups.items()]
 
 
-def section(rows, out: str | Path | None = None) -> tuple[list[str], list[Path]]:
+def section(rows, out: str | Path | None = None, figures: list | None = None) -> tuple[list[str], list[Path]]:
     """Markdown lines (and PNG figures in ``out``, when given) comparing RFT and SBT.
 
     ``rows``: table rows with ``hydrodynamics`` (best through :func:`augment_rows`, for the
-    error estimates). Returns ``(lines, figure paths)``.
+    error estimates). Returns ``(lines, figure paths)``. ``figures``: a list to which the figures
+    are appended as specs (:func:`figure_specs`, drawn later; their paths relative to the
+    report's folder), instead of being drawn into ``out``.
     """
     prs = pairs(rows)
     lines = ["## Hydrodynamics: RFT against SBT\n",
@@ -218,9 +220,15 @@ def section(rows, out: str | Path | None = None) -> tuple[list[str], list[Path]]
         lines.append(f"* {lab}: " + ", ".join(f"{k} {n}" for k, n in sorted(t.items())) + " (of the pairs)")
     lines.append("")
     figs = []
-    if out is not None:
-        out = Path(out)
-        figs = _figures(prs, out)
+    if figures is not None or out is not None:
+        specs = figure_specs(prs)
+        if figures is not None:
+            figures.extend(specs)
+            figs = [Path(f.file) for f in specs]
+        else:
+            from ..atomic import atomic_write_png
+
+            figs = [atomic_write_png(Path(out) / f.file, f.draw(**f.data)) for f in specs]
         for p in figs:
             lines.append(f"![{p.stem}]({p.name})\n")
     return lines, figs

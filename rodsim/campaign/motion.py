@@ -132,10 +132,77 @@ def _table(lines, pairs, axis_label, axis):
     lines.append("")
 
 
-def motion_section(rows, records: dict, campaign, out: Path, lines: list) -> list[dict]:
-    """Append the ``## Axial against free swimming`` section to ``lines`` (plots into ``out``); return the rows."""
-    rows = motion_rows(rows, records)
+def _angle_figure(pre, th, sim, Ps):
+    """delta U, the wobble angle and U against the helix angle: theory lines ``th``, axial and free steady
+    simulations ``sim`` (``{motion: rows}``), ``Ps`` the simulated P values (title)."""
     plt = _plt()
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.2), layout="constrained")
+    if th:
+        a = _arr(th, "alpha_deg")
+        ax[0].plot(a, _arr(th, "th_delta_U_first_order") * 1e6, "-", color="C0", label="first order, axial")
+        ax[0].plot(a, _arr(th, "mo_th_delta_U_first_order_free") * 1e6, "-", color="C1", label="first order, free")
+        ax[0].plot(a, _arr(th, "th_delta_U_closed_form") * 1e6, "--", color="C2", label="closed form (printed)")
+        ax[1].plot(a, _arr(th, "mo_th_wobble_angle_deg0"), "-", color="k", label="rigid free (quadrature)")
+        ax[1].plot(a, _arr(th, "mo_th_wobble_angle_deg_first_order"), "-", color="C1",
+                   label="first order (from the vectors)")
+    for m, c, mk in (("axial", "C0", "s"), ("free", "C1", "o")):
+        s = sim[m]
+        if not s:
+            continue
+        a = _arr(s, "alpha_deg")
+        ax[0].plot(a, _arr(s, "delta_U") * 1e6, mk, mfc="none", color=c, label=f"simulation, {m}")
+        ax[2].plot(a, _arr(s, "U") * 1e6, mk, mfc="none", color=c, label=f"U simulation, {m}")
+        if m == "free":
+            ax[1].plot(a, _arr(s, "mo_wobble_angle_deg"), mk, mfc="none", color=c, label="simulation, free")
+            ax[1].plot(a, _arr(s, "mo_wobble_angle_deg0"), "x", color="k", label="rigid free (discrete)")
+    ax[0].axhline(0, color="0.7", lw=0.8)
+    ax[0].set_ylabel("delta U [um/s]")
+    ax[1].set_ylabel("wobble angle [deg]")
+    ax[2].set_ylabel("U [um/s]")
+    for x in ax:
+        x.set_xlabel("helix angle alpha [deg]")
+        x.grid(alpha=0.3)
+        x.legend(fontsize=8)
+    fig.suptitle(f"{pre}: axial against free swimming, P = {', '.join(Ps)}")
+    return fig
+
+
+def _stiffness_figure(pre, st):
+    """delta U against its own motion's first order, and |delta U| / P, against P (stiffness rows ``st``)."""
+    plt = _plt()
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
+    for m, c, mk in (("axial", "C0", "s"), ("free", "C1", "o")):
+        s = sorted([r for r in st if r["mo_motion"] == m and r["status"] == STEADY], key=lambda r: r["P"])
+        if not s:
+            continue
+        P = _arr(s, "P")
+        ax[0].loglog(P, _arr(s, "mo_err_delta_U_own"), mk + "-", mfc="none", color=c,
+                     label=f"{m}: delta U vs its own first order")
+        ax[1].loglog(P, np.abs(_arr(s, "delta_U") / P), mk + "-", mfc="none", color=c,
+                     label=f"|delta U| / P, {m}")
+        ax[1].loglog(P, np.abs(_arr(s, "mo_delta_U_fo_own") / P), ":", color=c, label=f"first order, {m}")
+    ax[0].set_ylabel("relative difference")
+    ax[1].set_ylabel("|delta U| / P [m/s]")
+    for x in ax:
+        x.set_xlabel("P = M L / EI")
+        x.grid(alpha=0.3, which="both")
+        x.legend(fontsize=8)
+    fig.suptitle(f"{pre}: stiffness sweep, alpha = {', '.join(sorted({_g(r['alpha_deg']) for r in st}))} deg")
+    return fig
+
+
+def motion_section(rows, records: dict, campaign, out: Path | None, lines: list, figures: list | None = None
+                   ) -> list[dict]:
+    """Append the ``## Axial against free swimming`` section to ``lines``; return the rows.
+
+    ``figures``: a list to which the section's figures are appended as
+    :class:`rodsim.campaign.report.section.Figure` specs (drawn later, :mod:`rodsim.campaign.report.render`);
+    None: they are drawn into ``out`` here.
+    """
+    from .report.section import Figure
+
+    specs = []
+    rows = motion_rows(rows, records)
     lines.append("## Axial against free swimming (motion)\n")
     lines.append(
         "Axial: the paper's model (U e_z, omega e_z; the z force and torque balances). Free: all six balances, the "
@@ -155,41 +222,17 @@ def motion_section(rows, records: dict, campaign, out: Path, lines: list) -> lis
         th = sorted([r for r in ang if r["theory_only"]], key=lambda r: r["alpha_deg"])
         sim = {m: sorted([r for r in ang if not r["theory_only"] and r["status"] == STEADY and r["mo_motion"] == m],
                          key=lambda r: r["alpha_deg"]) for m in ("axial", "free")}
-        fig, ax = plt.subplots(1, 3, figsize=(15, 4.2), layout="constrained")
         if th:
             a = _arr(th, "alpha_deg")
-            ax[0].plot(a, _arr(th, "th_delta_U_first_order") * 1e6, "-", color="C0", label="first order, axial")
-            ax[0].plot(a, _arr(th, "mo_th_delta_U_first_order_free") * 1e6, "-", color="C1", label="first order, free")
-            ax[0].plot(a, _arr(th, "th_delta_U_closed_form") * 1e6, "--", color="C2", label="closed form (printed)")
-            ax[1].plot(a, _arr(th, "mo_th_wobble_angle_deg0"), "-", color="k", label="rigid free (quadrature)")
-            ax[1].plot(a, _arr(th, "mo_th_wobble_angle_deg_first_order"), "-", color="C1",
-                       label="first order (from the vectors)")
             star.append((pre, "first order, axial", alpha_star(a, _arr(th, "th_delta_U_first_order"))))
             star.append((pre, "first order, free", alpha_star(a, _arr(th, "mo_th_delta_U_first_order_free"))))
             star.append((pre, "closed form (printed)", alpha_star(a, _arr(th, "th_delta_U_closed_form"))))
-        for m, c, mk in (("axial", "C0", "s"), ("free", "C1", "o")):
-            s = sim[m]
-            if not s:
-                continue
-            a = _arr(s, "alpha_deg")
-            ax[0].plot(a, _arr(s, "delta_U") * 1e6, mk, mfc="none", color=c, label=f"simulation, {m}")
-            ax[2].plot(a, _arr(s, "U") * 1e6, mk, mfc="none", color=c, label=f"U simulation, {m}")
-            if m == "free":
-                ax[1].plot(a, _arr(s, "mo_wobble_angle_deg"), mk, mfc="none", color=c, label="simulation, free")
-                ax[1].plot(a, _arr(s, "mo_wobble_angle_deg0"), "x", color="k", label="rigid free (discrete)")
-            star.append((pre, f"simulation, {m}", alpha_star(a, _arr(s, "delta_U"))))
-        ax[0].axhline(0, color="0.7", lw=0.8)
-        ax[0].set_ylabel("delta U [um/s]")
-        ax[1].set_ylabel("wobble angle [deg]")
-        ax[2].set_ylabel("U [um/s]")
-        for x in ax:
-            x.set_xlabel("helix angle alpha [deg]")
-            x.grid(alpha=0.3)
-            x.legend(fontsize=8)
+        for m in ("axial", "free"):
+            if sim[m]:
+                star.append((pre, f"simulation, {m}", alpha_star(_arr(sim[m], "alpha_deg"), _arr(sim[m], "delta_U"))))
         Ps = sorted({_g(r["P"], ".3g") for r in ang if not r["theory_only"]})
-        fig.suptitle(f"{pre}: axial against free swimming, P = {', '.join(Ps)}")
         name = f"motion_angle_{pre}.png"
-        atomic_write_png(out / name, fig)
+        specs.append(Figure(name, _angle_figure, dict(pre=pre, th=th, sim=sim, Ps=Ps)))
         lines.append(f"### {pre}: against the helix angle\n\n![{pre} axial vs free]({name})\n")
         _table(lines, _pairs(ang, "alpha_deg"), "alpha [deg]", "alpha_deg")
     if star:
@@ -203,26 +246,8 @@ def motion_section(rows, records: dict, campaign, out: Path, lines: list) -> lis
         st = [r for r in rs if _is_stiffness(r) and not r["theory_only"]]
         if not st:
             continue
-        fig, ax = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
-        for m, c, mk in (("axial", "C0", "s"), ("free", "C1", "o")):
-            s = sorted([r for r in st if r["mo_motion"] == m and r["status"] == STEADY], key=lambda r: r["P"])
-            if not s:
-                continue
-            P = _arr(s, "P")
-            ax[0].loglog(P, _arr(s, "mo_err_delta_U_own"), mk + "-", mfc="none", color=c,
-                         label=f"{m}: delta U vs its own first order")
-            ax[1].loglog(P, np.abs(_arr(s, "delta_U") / P), mk + "-", mfc="none", color=c,
-                         label=f"|delta U| / P, {m}")
-            ax[1].loglog(P, np.abs(_arr(s, "mo_delta_U_fo_own") / P), ":", color=c, label=f"first order, {m}")
-        ax[0].set_ylabel("relative difference")
-        ax[1].set_ylabel("|delta U| / P [m/s]")
-        for x in ax:
-            x.set_xlabel("P = M L / EI")
-            x.grid(alpha=0.3, which="both")
-            x.legend(fontsize=8)
-        fig.suptitle(f"{pre}: stiffness sweep, alpha = {', '.join(sorted({_g(r['alpha_deg']) for r in st}))} deg")
         name = f"motion_stiffness_{pre}.png"
-        atomic_write_png(out / name, fig)
+        specs.append(Figure(name, _stiffness_figure, dict(pre=pre, st=st)))
         lines.append(f"### {pre}: against the stiffness\n\n![{pre} stiffness, axial vs free]({name})\n")
         _table(lines, _pairs(st, "P"), "P", "P")
         for m in ("axial", "free"):
@@ -236,4 +261,9 @@ def motion_section(rows, records: dict, campaign, out: Path, lines: list) -> lis
                          f"{_g(within, '.3g') if within is not None else 'none'} (steady cases {len(s)} of "
                          f"{len([r for r in st if r['mo_motion'] == m])}).")
         lines.append("")
+    if figures is not None:
+        figures.extend(specs)
+    else:
+        for f in specs:
+            atomic_write_png(Path(out) / f.file, f.draw(**f.data))
     return rows

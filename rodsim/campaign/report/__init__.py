@@ -7,6 +7,7 @@
   returns a :class:`.section.Section` (markdown lines and figure specs) and
   draws nothing;
 * :mod:`.plots` - every matplotlib call (theory as lines, simulation as markers);
+  :mod:`.render` draws the figures into PNGs, in parallel processes;
 * :mod:`.markdown` - number and table formatting;
 * :mod:`.csv` - ``cases.csv``; :mod:`.shapes` - ``shapes/<key>.csv|.vtu``.
 
@@ -20,7 +21,8 @@ table rows of the groups whose ``role`` includes ``<name>`` (or that have no
 role). Its ``lines`` come after the built-in sections, its ``headline`` lines
 in the headline, its ``figures`` are drawn by :mod:`.plots` (``Figure.draw`` a
 function name there) or, when ``Figure.draw`` is a callable, by that callable
-(``draw(**data) -> matplotlib Figure``).
+(``draw(**data) -> matplotlib Figure``; a module-level function can be drawn in a
+helper process, any other callable is drawn in this one).
 """
 
 from __future__ import annotations
@@ -35,8 +37,9 @@ from rodsim.atomic import batch
 
 from .. import analysis as an
 from ..store import Store, atomic_write_text, folder_lock
-from . import angle, convergence, events, failures, handedness, plots, regime, slenderness, stiffness
+from . import angle, convergence, events, failures, handedness, regime, slenderness, stiffness
 from .csv import write_csv
+from .render import Drawing
 from .shapes import export_shapes
 
 __all__ = ["write_outputs", "write_csv", "export_shapes"]
@@ -120,7 +123,7 @@ def _plugin(name: str, rows, records, campaign, out=None):
 
 
 def write_outputs(campaign, records: dict, out: str | Path, *, run_info: dict | None = None,
-                  export: bool = False) -> dict:
+                  export: bool = False, draw_workers: int | None = None) -> dict:
     """Rebuild ``cases.csv``, the plots and ``report.md`` of ``campaign`` in ``out`` under the folder lock.
 
     Parameters
@@ -137,6 +140,9 @@ def write_outputs(campaign, records: dict, out: str | Path, *, run_info: dict | 
         "Last run" line).
     export : bool
         Also write each case's shape (:func:`.shapes.export_shapes`).
+    draw_workers : int, optional
+        Processes that draw the figures (:class:`.render.Drawing`, this one included); default: the
+        CPUs this process may use; 1: all in this process. The files are the same either way.
 
     Returns
     -------
@@ -193,9 +199,8 @@ def write_outputs(campaign, records: dict, out: str | Path, *, run_info: dict | 
         lines.append("## Failures\n")
         lines.extend(failures.section(rows, loss).lines)
         lines.extend(events.section(campaign, records, Store(out).runs()).lines)
-        for s in sections:
-            for fig in s.figures:
-                plots.render(fig, out)
+        with Drawing(draw_workers) as drawing:  # every figure, in parallel processes
+            drawing.draw([fig for s in sections for fig in s.figures], out)
         atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
         n_shapes = export_shapes(records, out) if export else 0
     return {"rows": rows, "stiffness": tab, "shapes": n_shapes}

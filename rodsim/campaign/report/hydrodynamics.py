@@ -8,10 +8,11 @@ from .section import Section
 __all__ = ["section"]
 
 
-def section(rows, *, records, campaign, out) -> Section:
-    """The ``## Hydrodynamics: RFT against SBT`` section; its figures are drawn into ``out``."""
+def section(rows, *, records, campaign) -> Section:
+    """The ``## Hydrodynamics: RFT against SBT`` section and its figure specs."""
     from ..hydrodynamics import augment_rows
     from ..hydrodynamics import section as hydro_section
 
-    lines, _ = hydro_section(augment_rows(rows, records), out)
-    return Section(lines=lines)
+    s = Section()
+    s.lines, _ = hydro_section(augment_rows(rows, records), figures=s.figures)
+    return s

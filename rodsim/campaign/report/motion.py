@@ -7,10 +7,10 @@ from .section import Section
 __all__ = ["section"]
 
 
-def section(rows, *, records, campaign, out) -> Section:
-    """The ``## Axial against free swimming`` section; its figures are drawn into ``out``."""
+def section(rows, *, records, campaign) -> Section:
+    """The ``## Axial against free swimming`` section and its figure specs."""
     from ..motion import motion_section
 
-    lines: list = []
-    motion_section(rows, records, campaign, out, lines)
-    return Section(lines=lines)
+    s = Section()
+    motion_section(rows, records, campaign, None, s.lines, figures=s.figures)
+    return s
