@@ -119,8 +119,8 @@ def test_a_failing_figure_raises_and_replaces_nothing(tmp_path, workers):
     old = tmp_path / "f0.png"
     old.write_bytes(b"old")
     specs = _specs()
-    specs[3] = Figure("f3.png", _fails, dict(n=3))
-    with pytest.raises(ValueError, match="no figure for 3"), batch(), render.Drawing(workers) as d:
+    specs[1] = Figure("f1.png", _fails, dict(n=1))
+    with pytest.raises(ValueError, match="no figure for 1"), batch(), render.Drawing(workers) as d:
         d.draw(specs, tmp_path)
     assert old.read_bytes() == b"old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f0.png"]  # no temporary left
