@@ -17,9 +17,8 @@ Per pair and quantity ``q`` (U0, U, delta U, delta z(L), |delta r_perp(L)|):
 Both runs of a pair must be of the same filament (``stretching``, issue 24: the campaigns compare in
 the theory's inextensible limit), so that the model error is the hydrodynamics' alone.
 
-Wiring (the lead): in :func:`rodsim.campaign.report.write_outputs`, when ``"hydrodynamics" in
-campaign.analyses``: ``body.extend(section(augment_rows(an.for_analysis(rows, "hydrodynamics"),
-records), out)[0])``.
+The campaign report's section ``hydrodynamics`` (:mod:`rodsim.campaign.report.hydrodynamics`) calls
+:func:`section` with a list for its figure specs, which the report draws with the others.
 """
 
 from __future__ import annotations
