@@ -15,8 +15,10 @@ result's numbers from the first variant (``--json``'s keys, as ``scripts/compare
 
 ``--main-job``: the main job (``python -m rodsim campaign --out DIR --quiet``, the default campaign, its
 default workers) once per variant per repetition, interleaved, each into a fresh folder; wall times, ratios,
-and the variants' ``cases.csv`` compared with the first variant's by ``scripts/compare_runs.py csv`` (its
-exit status and largest differences printed).
+the part of each that is not the computing (the report's "Last run" wall time subtracted: start-up and
+the report), and the variants' ``cases.csv`` compared with the first variant's by
+``scripts/compare_runs.py csv`` (its exit status and largest differences printed). Then the report alone:
+``--report-only`` of each variant on a copy of the first variant's folder, interleaved.
 
 ``--startup``: fresh ``python -m rodsim run`` processes (import, kernel load, run, output),
 interleaved the same way, and the compiled kernels' first run with an empty numba cache
@@ -31,6 +33,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -198,6 +202,39 @@ def startup(a, variants):
     print(machine_line())
 
 
+def _computing_s(out: Path) -> float:
+    """The computing part of a run [s]: the "Last run: ..., N s wall." line of its report (NaN without one)."""
+    try:
+        m = re.search(r"worker\(s\), ([0-9.]+) s wall", (out / "report.md").read_text())
+    except OSError:
+        return float("nan")
+    return float(m.group(1)) if m else float("nan")
+
+
+def _report_only(variants, order, src: Path, tmp: Path, repeat: int) -> None:
+    """``rodsim campaign --report-only`` of each variant on a copy of ``src``, interleaved."""
+    print(f"\nthe report alone (`python -m rodsim campaign --out COPY --report-only`, a copy of {src.name}), "
+          f"{repeat} interleaved repetition(s) per variant")
+    ts = {k: [] for k in order}
+    for i in range(repeat):
+        for k in order:
+            p, kb = variants[k]
+            out = tmp / f"report-{k}-{i}"
+            shutil.copytree(src, out)
+            env = dict(os.environ, PYTHONPATH=str(p), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
+            env.pop("RODSIM_KERNELS", None)
+            t0 = time.perf_counter()
+            r = subprocess.run([sys.executable, "-m", "rodsim", "campaign", "--out", str(out), "--report-only"],
+                               env=env, cwd=str(p), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            ts[k].append(time.perf_counter() - t0)
+            print(f"  {k:<10} report {i + 1}: {ts[k][-1]:6.1f} s (exit {r.returncode}) {machine_line()}", flush=True)
+            shutil.rmtree(out, ignore_errors=True)
+    med = {k: statistics.median(v) for k, v in ts.items()}
+    for k in order:
+        print(f"  {k:<10} report median {med[k]:6.1f} s" + (f"   {k}/{order[0]} {med[k] / med[order[0]]:.2f}"
+                                                            if k != order[0] else ""))
+
+
 def main_job(a, variants):
     """``rodsim campaign`` (the default campaign) per variant, interleaved; the tables compared."""
     print(f"\nthe main job (`python -m rodsim campaign --out DIR --quiet`, default campaign and workers), "
@@ -219,7 +256,9 @@ def main_job(a, variants):
                 r = subprocess.run([sys.executable, "-m", "rodsim", "campaign", "--out", str(out), "--quiet"],
                                    env=env, cwd=str(p), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
                 ts[k].append(time.perf_counter() - t0)
-                print(f"  {k:<10} run {i + 1}: {ts[k][-1]:7.1f} s (exit {r.returncode}) {machine_line()}", flush=True)
+                comp = _computing_s(out)
+                print(f"  {k:<10} run {i + 1}: {ts[k][-1]:7.1f} s (exit {r.returncode}; computing {comp:.1f} s, "
+                      f"start-up and report {ts[k][-1] - comp:.1f} s) {machine_line()}", flush=True)
         names = order
         med = {k: statistics.median(v) for k, v in ts.items()}
         for k in names:
@@ -232,4 +271,5 @@ def main_job(a, variants):
                                capture_output=True, text=True)
             tail = c.stdout.strip().splitlines()[-3:]
             print(f"  compare_runs csv {k} {ref}: exit {c.returncode}; " + " | ".join(tail))
+        _report_only(variants, order, Path(tmp) / f"{ref}-0", Path(tmp), a.main_job_repeat)
     print(machine_line())

@@ -63,12 +63,13 @@ def _warm(helper: bool = True) -> None:
     from . import plots  # noqa: F401
 
 
-def _cost(spec) -> int:
-    """A figure's drawing cost, roughly: the size of its pickled spec; -1 when it cannot be sent."""
+def _sendable(spec) -> bool:
+    """Whether ``spec`` can be sent to a helper (pickled: a lambda or a local function cannot)."""
     try:
-        return len(pickle.dumps(spec))
-    except Exception:  # noqa: BLE001 - unpicklable: drawn here
-        return -1
+        pickle.dumps(spec)
+    except Exception:  # noqa: BLE001 - whatever pickle refuses is drawn here
+        return False
+    return True
 
 
 class Drawing:
@@ -129,13 +130,12 @@ class Drawing:
     def _draw_all(self, specs) -> list[bytes]:
         from concurrent.futures.process import BrokenProcessPool
 
-        cost = [_cost(s) for s in specs]
-        # the pool hands the next figure to whichever helper is free: the longest first, so they finish
-        # together; an unpicklable spec (a local function) is drawn here meanwhile
-        order = sorted((i for i in range(len(specs)) if cost[i] >= 0), key=lambda i: -cost[i])
+        # the pool hands the next figure, in the report's order, to whichever helper is free (a figure's
+        # cost is not known before it is drawn: its data's size says little of it); an unpicklable spec
+        # is drawn here meanwhile
         pngs: list = [None] * len(specs)
         futs = {}
-        for i in order:
+        for i in [i for i, s in enumerate(specs) if _sendable(s)]:
             try:
                 futs[i] = self._pool.submit(draw_png, specs[i])
             except (BrokenProcessPool, RuntimeError):
