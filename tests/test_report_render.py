@@ -7,6 +7,7 @@ import dataclasses
 import os
 import shutil
 
+import numpy as np
 import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
@@ -15,6 +16,7 @@ from conftest import write_file as _write
 from rodsim.atomic import OutputError, batch, png_bytes
 from rodsim.campaign.definition import load_campaign
 from rodsim.campaign.report import render, write_outputs
+from rodsim.campaign.report.minor_ticks import MinorTicks, lighten
 from rodsim.campaign.report.section import Figure
 from rodsim.campaign.runner import run_campaign
 
@@ -70,6 +72,56 @@ def test_every_label_inside_the_image(tiny, tmp_path, monkeypatch):
         px = 1.0 / render.DPI  # one pixel [in]
         assert tight.x0 >= -px and tight.y0 >= -px, spec.file
         assert tight.x1 <= box.x1 + px and tight.y1 <= box.y1 + px, spec.file
+
+
+def _pixels(png: bytes):
+    import io
+
+    from matplotlib.image import imread
+
+    return np.round(imread(io.BytesIO(png), format="png") * 255).astype(int)
+
+
+def test_lightened_minor_ticks_draw_the_same_image(tiny, tmp_path, monkeypatch):
+    """The minor ticks as one artist per axis (minor_ticks.lighten) against matplotlib's own ticks.
+
+    Measured on the main job's 11 figures: at most 2 of 255 levels, at up to 0.5% of the pixels (the
+    minor grid composited under translucent bands in another order)."""
+    camp, records, out = tiny
+    specs = []
+    monkeypatch.setattr(render.Drawing, "draw", lambda self, s, out: specs.extend(s) or [])
+    write_outputs(camp, records, tmp_path, draw_workers=1)
+    lightened = 0
+    for spec in specs:
+        fig = render._draw_fn(spec)(**spec.data)
+        lightened += sum(isinstance(a, MinorTicks) for ax in lighten(fig).axes for a in ax.artists)
+        a = _pixels(png_bytes(fig, render.DPI))
+        b = _pixels(png_bytes(render._draw_fn(spec)(**spec.data), render.DPI))
+        assert a.shape == b.shape, spec.file
+        d = np.abs(a - b).max(axis=-1)
+        assert d.max() <= 2 and (d > 0).mean() <= 0.005, (spec.file, d.max(), (d > 0).mean())
+    assert lightened >= 4  # the log-log figures' axes
+
+
+def test_labelled_minor_ticks_stay_and_shared_axes_keep_theirs():
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 3, sharey=True, layout="constrained")
+    ax[0].semilogy([0, 1], [1e-6, 1e2])  # 8 decades: unlabelled minor ticks
+    ax[1].semilogy([0, 1], [2.0, 5.0])  # within a decade: matplotlib labels its minor ticks
+    lighten(fig)
+    plt.close(fig)
+    # y is shared: one locator for the three; the minor labels of the second panel's range decide for all
+    kinds = [sum(isinstance(a, MinorTicks) for a in x.artists) for x in ax]
+    assert kinds in ([0, 0, 0], [1, 1, 1])
+    fig, ax = plt.subplots(1, 2, layout="constrained")
+    ax[0].semilogy([0, 1], [1e-6, 1e2])
+    ax[1].semilogy([0, 1], [2.0, 5.0])
+    lighten(fig)
+    assert [sum(isinstance(a, MinorTicks) for a in x.artists) for x in ax] == [1, 0]
+    assert type(ax[1].yaxis.get_minor_locator()).__name__ == "LogLocator"
+    assert any(ax[1].yaxis.get_minor_formatter().format_ticks(ax[1].yaxis.get_minorticklocs()))
+    png_bytes(fig, render.DPI)
 
 
 # drawing functions of the tests below: module level, so that a helper process can import them

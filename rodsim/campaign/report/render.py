@@ -45,8 +45,11 @@ def _draw_fn(spec):
 
 
 def draw_png(spec) -> bytes:
-    """The PNG bytes of ``spec`` (``spec.draw`` a function name in :mod:`.plots` or a callable)."""
-    return png_bytes(_draw_fn(spec)(**spec.data), DPI)
+    """The PNG bytes of ``spec`` (``spec.draw`` a function name in :mod:`.plots` or a callable), its
+    unlabelled minor ticks drawn as one artist per axis (:func:`.minor_ticks.lighten`)."""
+    from .minor_ticks import lighten
+
+    return png_bytes(lighten(_draw_fn(spec)(**spec.data)), DPI)
 
 
 def _warm(helper: bool = True) -> None:
