@@ -42,6 +42,8 @@ def test_helpers_write_the_same_files_as_one_process(tiny, tmp_path, monkeypatch
         used.append(self._pool is not None)
 
     monkeypatch.setattr(render.Drawing, "start", spy)
+    # helpers for two figures also where they cannot be forked (an earlier test's threads still running)
+    monkeypatch.setattr(render, "MIN_FIGURES", 2)
     files = {}
     for n in (1, 2):
         d = tmp_path / f"w{n}"
