@@ -59,23 +59,6 @@ def test_helpers_write_the_same_files_as_one_process(tiny, tmp_path, monkeypatch
         assert files[1][k] == files[2][k], k  # byte for byte
 
 
-def test_every_label_inside_the_image(tiny, tmp_path, monkeypatch):
-    """The PNG is the figure's own size (no tight crop): nothing the layout placed may reach past its edge."""
-    camp, records, out = tiny
-    specs = []
-    monkeypatch.setattr(render.Drawing, "draw", lambda self, s, out: specs.extend(s) or [])
-    write_outputs(camp, records, tmp_path, draw_workers=1)
-    assert len(specs) >= 4
-    for spec in specs:
-        fig = render._draw_fn(spec)(**spec.data)
-        png_bytes(fig, render.DPI)  # laid out, then closed
-        r = FigureCanvasAgg(fig).get_renderer()
-        tight, box = fig.get_tightbbox(r), fig.bbox_inches
-        px = 1.0 / render.DPI  # one pixel [in]
-        assert tight.x0 >= -px and tight.y0 >= -px, spec.file
-        assert tight.x1 <= box.x1 + px and tight.y1 <= box.y1 + px, spec.file
-
-
 def _pixels(png: bytes):
     import io
 
@@ -84,23 +67,29 @@ def _pixels(png: bytes):
     return np.round(imread(io.BytesIO(png), format="png") * 255).astype(int)
 
 
-def test_lightened_minor_ticks_draw_the_same_image(tiny, tmp_path, monkeypatch):
-    """The minor ticks as one artist per axis (minor_ticks.lighten) against matplotlib's own ticks.
-
-    Measured on the main job's 11 figures: at most 2 of 255 levels, at up to 0.5% of the pixels (the
-    minor grid composited under translucent bands in another order)."""
+def test_every_label_inside_the_image_and_minor_ticks_lightened_alike(tiny, tmp_path, monkeypatch):
+    """The PNG is the figure's own size (no tight crop): nothing the layout placed may reach past its edge.
+    The minor ticks as one artist per axis (minor_ticks.lighten) draw the image matplotlib's own ticks do:
+    measured on the main job's 11 figures, at most 2 of 255 levels, at up to 0.5% of the pixels (the minor
+    grid composited under translucent bands in another order)."""
     camp, records, out = tiny
     specs = []
     monkeypatch.setattr(render.Drawing, "draw", lambda self, s, out: specs.extend(s) or [])
     write_outputs(camp, records, tmp_path, draw_workers=1)
+    assert len(specs) >= 4
     lightened = 0
     for spec in specs:
         fig = render._draw_fn(spec)(**spec.data)
-        lightened += sum(isinstance(a, MinorTicks) for ax in lighten(fig).axes for a in ax.artists)
-        a = _pixels(png_bytes(fig, render.DPI))
-        b = _pixels(png_bytes(render._draw_fn(spec)(**spec.data), render.DPI))
-        assert a.shape == b.shape, spec.file
-        d = np.abs(a - b).max(axis=-1)
+        plain = _pixels(png_bytes(fig, render.DPI))  # laid out, then closed
+        tight, box = fig.get_tightbbox(FigureCanvasAgg(fig).get_renderer()), fig.bbox_inches
+        px = 1.0 / render.DPI  # one pixel [in]
+        assert tight.x0 >= -px and tight.y0 >= -px, spec.file
+        assert tight.x1 <= box.x1 + px and tight.y1 <= box.y1 + px, spec.file
+        fig = lighten(render._draw_fn(spec)(**spec.data))
+        lightened += sum(isinstance(a, MinorTicks) for ax in fig.axes for a in ax.artists)
+        light = _pixels(png_bytes(fig, render.DPI))
+        assert plain.shape == light.shape, spec.file
+        d = np.abs(plain - light).max(axis=-1)
         assert d.max() <= 2 and (d > 0).mean() <= 0.005, (spec.file, d.max(), (d > 0).mean())
     assert lightened >= 4  # the log-log figures' axes
 
