@@ -176,6 +176,7 @@ class _Unit:
     key: str
     spec: object  # CaseSpec | BranchSpec
     cases: list  # the campaign cases it stands for
+    work: float | None = None  # _unit_work, once computed (the progress line asks for it several times)
 
     @property
     def theory_only(self) -> bool:
@@ -209,6 +210,8 @@ def _unit_work(u: _Unit) -> float:
     """
     if u.theory_only:
         return 0.0
+    if u.work is not None:
+        return u.work
     from rodsim import preflight
     from rodsim.params import Numerics, Swimmer
 
@@ -217,7 +220,8 @@ def _unit_work(u: _Unit) -> float:
         sec = preflight.estimate(Swimmer(**c.inputs["swimmer"]), Numerics(**c.inputs["numerics"])).seconds
     except Exception:  # noqa: BLE001 - the progress line must not stop the run: nodes then
         sec = float(_nodes(c))
-    return float(sec * len({c.key for c in u.cases}))
+    u.work = float(sec * len({c.key for c in u.cases}))
+    return u.work
 
 
 def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = None, scheduler: str | None = None,
@@ -421,12 +425,14 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
         progress_cases(u, recs, shared=True)
         return "stored"
 
-    # branches and the slow cases first (many nodes, small P), theory-only cases last
-    # within that, a van der Corput order over the campaign's own order, so that a partial run
-    # covers a sweep evenly (5, 45, 25, 65, ... deg rather than 5, 7.5, 10, ...)
+    # branches first (many nodes, small P), then the other cases, the slowest first (the cost model's run
+    # time: an SBT case at half the nodes costs ~20 RFT cases), theory-only cases last; within that, a van
+    # der Corput order over the campaign's own order, so that a partial run covers a sweep evenly (5, 45,
+    # 25, 65, ... deg rather than 5, 7.5, 10, ...). Ordered by nodes, the main job's two SBT cases (5-6 s)
+    # came after its RFT and free cases and ran alone at the end, one worker idle for ~1.5 s
     rank = {id(u): _spread(i) for i, u in enumerate(todo)}
-    todo.sort(key=lambda u: (u.theory_only, -_unit_nodes(u), float(u.cases[0].meta.get("P_target") or 0.0),
-                             rank[id(u)]))
+    todo.sort(key=lambda u: (u.theory_only, u.kind != BRANCH, -(_unit_nodes(u) if u.kind == BRANCH else _unit_work(u)),
+                             float(u.cases[0].meta.get("P_target") or 0.0), rank[id(u)]))
     ex = None
     bound = False
     old_term = _on_sigterm_interrupt()

@@ -130,14 +130,33 @@ def _new_record(inputs: dict, key: str, code: dict) -> dict:
 
 
 def _fill(rec: dict, res, sw, theory_mod) -> None:
-    """The result of a run into a record: kinematics, status, error estimates, shape and its metrics."""
+    """The result of a run into a record: kinematics, status, error estimates, shape and its metrics.
+
+    Not yet JSON-safe: every caller cleans the whole record once (:func:`rodsim.jsonsafe.clean`) when it is done.
+    """
     d = res.to_dict()
     for k in _RESULT_DROP:
         d.pop(k, None)
-    rec["result"] = clean(d)
+    rec["result"] = d
     rec["status"], rec["message"] = res.status, res.message
-    block, metrics = _shape_block(res, sw, theory_mod)
-    rec["shape"], rec["metrics"] = clean(block), clean(metrics)
+    rec["shape"], rec["metrics"] = _shape_block(res, sw, theory_mod)
+
+
+def _checksummed_case(rec: dict) -> dict:
+    """A branch's case record (JSON-safe) with its ``checksum``: one serialisation checks and hashes it.
+
+    As :func:`_json_safe` then :func:`.store.record_checksum` (a record that is not strict JSON becomes an
+    ``error`` record), without serialising it twice (~2-4 ms each for a main-job record).
+    """
+    from .store import _checksummed
+
+    try:
+        cs = _checksummed(rec)[0]
+    except (TypeError, ValueError):
+        rec = _json_safe(rec)
+        cs = _checksummed(rec)[0]
+    rec["checksum"] = cs
+    return rec
 
 
 def compute_case(inputs: dict, key: str, code: dict) -> dict:
@@ -204,7 +223,7 @@ def compute_branch(inputs: dict, key: str, code: dict) -> dict:
         branch[, "refinement": True]}``); the branch record (``status`` ``branch`` or ``error``)
         lists them by key and checksum and holds the cross-check and the located limits.
     """
-    from .store import inputs_key, record_checksum
+    from .store import inputs_key
 
     t0, c0 = time.perf_counter(), time.process_time()
     mine = code_version()
@@ -269,13 +288,12 @@ def compute_branch(inputs: dict, key: str, code: dict) -> dict:
                 cin["loss"] = True
             ck = case_key(cin, mine)
             rec = _new_record(cin, ck, mine)
-            rec["theory"] = clean(res.theory) if res.theory is not None else {}
+            rec["theory"] = res.theory if res.theory is not None else {}
             _fill(rec, res, sw, theory)
             rec["branch"] = {"key": key, "id": bid, "role": role, "path": res.path}
             rec["worker_wall_s"] = res.wall_time_s
             rec["finished_at"] = time.time()
-            rec = _json_safe(clean(rec))
-            rec["checksum"] = record_checksum(rec)
+            rec = _checksummed_case(clean(rec))
             cases.append(rec)
             listing.append({"key": ck, "checksum": rec["checksum"], "role": role, "P": sw.P, "status": rec["status"],
                             "path": res.path})
