@@ -224,6 +224,22 @@ def _unit_work(u: _Unit) -> float:
     return u.work
 
 
+def _dispatch_order(todo: list) -> None:
+    """Sort the units to compute (in place) into the order they are sent to the workers.
+
+    Branches first (many nodes, small P), then the other cases, the slowest first by the cost model
+    (:func:`_unit_work`: an SBT case at half the nodes costs ~10 RFT cases there, ~20 measured), theory-only
+    cases last; within that, a van der Corput order over the campaign's own order, so that a partial run
+    covers a sweep evenly (5, 45, 25, 65, ... deg rather than 5, 7.5, 10, ...). Ordered by nodes, the main
+    job's two SBT cases (5-6 s each) came after its RFT and free cases and ran at the very end, one
+    worker idle for the last ~1.5 s.
+    """
+    rank = {id(u): _spread(i) for i, u in enumerate(todo)}
+    todo.sort(key=lambda u: (u.theory_only, u.kind != BRANCH,
+                             -(_unit_nodes(u) if u.kind == BRANCH else _unit_work(u)),
+                             float(u.cases[0].meta.get("P_target") or 0.0), rank[id(u)]))
+
+
 def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = None, scheduler: str | None = None,
                  progress: bool = True, stream=None, claim_stale_s: float = 120.0,
                  poll_s: float = 0.5) -> RunSummary:
@@ -330,11 +346,11 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
 
     claims = Claims(out / "claims", stale_s=claim_stale_s)
 
-    def write(rec, kind="case"):
+    def write(rec, kind="case", text=None):
         # an OutputError (disk full, read-only) propagates: the loop below stops the run on it
-        # the stored record (JSON-safe, with the checksum its file has)
+        # the stored record (JSON-safe, with the checksum its file has); text: its file text from the worker
         try:
-            return store.put(rec, kind, durable=False)[0]
+            return store.put(rec, kind, durable=False, text=text)[0]
         except (TypeError, ValueError) as e:  # not strict JSON: keep the case, as an error
             keep = {k: rec.get(k) for k in ("schema", "key", "inputs", "code", "theory")}
             keep.update(status=ERROR, message=f"record not storable: {type(e).__name__}: {e}"[:500], result=None)
@@ -371,6 +387,9 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
         from .worker import _error_cases
 
         brec, cases = res.get("branch") or {}, list(res.get("cases") or [])
+        texts = list(res.get("texts") or [])
+        if len(texts) != len(cases):
+            texts = [None] * len(cases)
         if brec.get("key") != u.key:  # worker ran other code: every case of the branch an error
             why = brec.get("message") or "the worker returned another branch"
             cases = _error_cases(u.spec.inputs, u.spec.id, u.key, code, why)
@@ -378,9 +397,10 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
                         result={"cases": [{"key": c["key"], "checksum": c["checksum"], "role": "grid", "P": None,
                                            "status": ERROR, "path": None} for c in cases],
                                 "cross_check": None, "located": None})
+            texts = [None] * len(cases)
         stored = {}
-        for rec in cases:
-            rec = write(rec)
+        for rec, text in zip(cases, texts):
+            rec = write(rec, text=text)
             stored[rec["key"]] = rec
         # the listing names what was stored (a record that had to become an error has another checksum)
         listing = (brec.get("result") or {}).get("cases") or []
@@ -425,14 +445,7 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
         progress_cases(u, recs, shared=True)
         return "stored"
 
-    # branches first (many nodes, small P), then the other cases, the slowest first (the cost model's run
-    # time: an SBT case at half the nodes costs ~20 RFT cases), theory-only cases last; within that, a van
-    # der Corput order over the campaign's own order, so that a partial run covers a sweep evenly (5, 45,
-    # 25, 65, ... deg rather than 5, 7.5, 10, ...). Ordered by nodes, the main job's two SBT cases (5-6 s)
-    # came after its RFT and free cases and ran alone at the end, one worker idle for ~1.5 s
-    rank = {id(u): _spread(i) for i, u in enumerate(todo)}
-    todo.sort(key=lambda u: (u.theory_only, u.kind != BRANCH, -(_unit_nodes(u) if u.kind == BRANCH else _unit_work(u)),
-                             float(u.cases[0].meta.get("P_target") or 0.0), rank[id(u)]))
+    _dispatch_order(todo)
     ex = None
     bound = False
     old_term = _on_sigterm_interrupt()

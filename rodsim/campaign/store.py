@@ -188,12 +188,22 @@ class Store:
         """
         return self.put(record, kind, durable)[1]
 
-    def put(self, record: dict, kind: str = "case", durable: bool = True) -> tuple[dict, Path]:
-        """:meth:`write`, returning ``(the stored record with its checksum, its path)``."""
-        rec = clean(record)
-        rec.pop("checksum", None)
-        cs, text = _checksummed(rec)
-        rec["checksum"] = cs
+    def put(self, record: dict, kind: str = "case", durable: bool = True, text: str | None = None) -> tuple[dict, Path]:
+        """:meth:`write`, returning ``(the stored record with its checksum, its path)``.
+
+        ``text``: the record's file text, already made where the record was (a worker: the canonical JSON
+        of the JSON-safe ``record``, with the ``checksum`` it carries, :func:`_checksummed`); written as it
+        is when it hashes to that checksum, which saves this process a clean and a serialisation per record
+        (~5 ms of a main-job record, ~2 s of the main process's CPU beside the workers). Otherwise, and
+        without it, the record is cleaned and serialised here.
+        """
+        if text is not None and _text_checksum_ok(text, record.get("checksum")):
+            rec = record
+        else:
+            rec = clean(record)
+            rec.pop("checksum", None)
+            cs, text = _checksummed(rec)
+            rec["checksum"] = cs
         p = self.path(rec["key"], kind)
         atomic_write_text(p, text, durable)
         if not durable:

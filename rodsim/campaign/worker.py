@@ -142,21 +142,23 @@ def _fill(rec: dict, res, sw, theory_mod) -> None:
     rec["shape"], rec["metrics"] = _shape_block(res, sw, theory_mod)
 
 
-def _checksummed_case(rec: dict) -> dict:
-    """A branch's case record (JSON-safe) with its ``checksum``: one serialisation checks and hashes it.
+def _checksummed_case(rec: dict) -> tuple[dict, str]:
+    """A branch's case record (JSON-safe) with its ``checksum``, and its file text: one serialisation
+    checks, hashes and writes it.
 
     As :func:`_json_safe` then :func:`.store.record_checksum` (a record that is not strict JSON becomes an
-    ``error`` record), without serialising it twice (~2-4 ms each for a main-job record).
+    ``error`` record), without serialising it twice (~2-4 ms each for a main-job record); the text goes to
+    the main process with the record (:meth:`.store.Store.put`), which then does not serialise it again.
     """
     from .store import _checksummed
 
     try:
-        cs = _checksummed(rec)[0]
+        cs, text = _checksummed(rec)
     except (TypeError, ValueError):
         rec = _json_safe(rec)
-        cs = _checksummed(rec)[0]
+        cs, text = _checksummed(rec)
     rec["checksum"] = cs
-    return rec
+    return rec, text
 
 
 def compute_case(inputs: dict, key: str, code: dict) -> dict:
@@ -217,8 +219,9 @@ def compute_branch(inputs: dict, key: str, code: dict) -> dict:
     Returns
     -------
     dict
-        ``{"branch": record, "cases": [record, ...]}``: one case record per P (grid cases in
-        ascending P, then the refinement cases in the order computed), each keyed by its own
+        ``{"branch": record, "cases": [record, ...], "texts": [str, ...]}``: one case record per P (grid
+        cases in ascending P, then the refinement cases in the order computed; ``texts`` their file texts,
+        when made here, else empty), each keyed by its own
         inputs (``{"swimmer", "numerics", "theory_only": False, "branch": inputs key of the
         branch[, "refinement": True]}``); the branch record (``status`` ``branch`` or ``error``)
         lists them by key and checksum and holds the cross-check and the located limits.
@@ -234,7 +237,7 @@ def compute_branch(inputs: dict, key: str, code: dict) -> dict:
         brec["key"] = case_key(inputs, mine)
         return {"branch": _json_safe(clean(brec)), "cases": []}
     bid = inputs_key(inputs)
-    cases = []
+    cases, texts = [], []
     try:
         from rodsim import theory
         from rodsim.continuation import follow_stiffness
@@ -293,8 +296,9 @@ def compute_branch(inputs: dict, key: str, code: dict) -> dict:
             rec["branch"] = {"key": key, "id": bid, "role": role, "path": res.path}
             rec["worker_wall_s"] = res.wall_time_s
             rec["finished_at"] = time.time()
-            rec = _checksummed_case(clean(rec))
+            rec, text = _checksummed_case(clean(rec))
             cases.append(rec)
+            texts.append(text)
             listing.append({"key": ck, "checksum": rec["checksum"], "role": role, "P": sw.P, "status": rec["status"],
                             "path": res.path})
         cc = br.cross_check
@@ -319,14 +323,14 @@ def compute_branch(inputs: dict, key: str, code: dict) -> dict:
         brec["message"] = (e.message if isinstance(e, WallTimeExceeded) else
                            f"{type(e).__name__}: {e}").replace("\n", " ")[:500]
         brec["traceback"] = tb[-12:]
-        cases = _error_cases(inputs, bid, key, mine, brec["message"])
+        cases, texts = _error_cases(inputs, bid, key, mine, brec["message"]), []
         brec["result"] = {"cases": [{"key": c["key"], "checksum": c["checksum"], "role": "grid", "P": None,
                                      "status": ERROR, "path": None} for c in cases],
                           "cross_check": None, "located": None}
     brec["worker_wall_s"] = time.perf_counter() - t0
     brec["worker_cpu_s"] = time.process_time() - c0  # the branch's cases included
     brec["finished_at"] = time.time()
-    return {"branch": _json_safe(clean(brec)), "cases": cases}
+    return {"branch": _json_safe(clean(brec)), "cases": cases, "texts": texts}
 
 
 def _error_cases(inputs: dict, bid: str, key: str, code: dict, message: str) -> list:
