@@ -91,3 +91,30 @@ def test_sparse_shifts_find_the_rightmost_eigenvalue(name, kw, P):
     lam_s = growth_rate(d, nr.y, dense_max=0)
     lam_d = growth_rate(d, nr.y, dense_max=10**6)
     assert lam_s.real == pytest.approx(lam_d.real, rel=1e-6, abs=1e-8 * abs(lam_d))
+
+
+@pytest.mark.parametrize("P", [0.035, 20.0])
+def test_shifted_pencil_is_scipys_sum_bit_for_bit(P):
+    # the shift-invert matrix formed on the pencil's shared pattern is SciPy's (A + sigma B) with its zeros
+    # dropped, bit for bit (data, indices, indptr), and the eigenvalues from it are the same numbers
+    from scipy.sparse.linalg import splu
+
+    from rodsim.steady import stability as S
+
+    _, d, y = _steady(P)
+    A, B = S.pencil(d, y)
+    for sigma in S.shifts(d, y):
+        dtype = complex if np.iscomplexobj(sigma) and sigma.imag != 0.0 else float
+        old = (A + (sigma if dtype is complex else float(sigma)) * B).astype(dtype).tocsc()
+        new = S._shifted(A, B, sigma if dtype is complex else float(sigma))
+        assert new.dtype == old.dtype and new.nnz == old.nnz < A.nnz  # the pattern's explicit zeros dropped
+        assert np.array_equal(new.indptr, old.indptr) and np.array_equal(new.indices, old.indices)
+        assert new.data.tobytes() == old.data.tobytes()
+        b = np.arange(d.n, dtype=dtype)
+        assert splu(new, permc_spec=S.PERMC).solve(b).tobytes() == splu(old, permc_spec=S.PERMC).solve(b).tobytes()
+    # another pattern (not shared): SciPy's sum itself
+    B2 = B.copy()
+    B2.data[:] = 0.0
+    B2.eliminate_zeros()
+    got = S._shifted(A, B2, 0.5)
+    assert (got != (A + 0.5 * B2).tocsc()).nnz == 0

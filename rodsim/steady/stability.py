@@ -148,9 +148,9 @@ def _shift_invert(A, B, sigma, k):
         mu = eigs(op, k=k, which="LM", return_eigenvectors=False, tol=1e-10, maxiter=5000, v0=v0)
         mu = mu[np.abs(mu) > 1e-12 * np.max(np.abs(mu))]
         return sigma + 1.0 / mu
-    K = (A + sigma * B).astype(dtype).tocsc()
+    K = _shifted(A, B, sigma if dtype is complex else float(np.real(sigma)))
     lu = splu(K, permc_spec=PERMC)
-    Bt = B.astype(dtype)
+    Bt = B.astype(dtype, copy=False)
     op = LinearOperator(A.shape, matvec=lambda v: -lu.solve(Bt @ v), dtype=dtype)
     # a fixed start vector: ARPACK's random one makes the last digits differ run to run
     v0 = np.random.default_rng(0).standard_normal(A.shape[0]).astype(dtype)
@@ -160,6 +160,24 @@ def _shift_invert(A, B, sigma, k):
     # ~ cond eps max|mu|: at a shift next to an eigenvalue they came out with positive real parts)
     mu = mu[np.abs(mu) > RITZ_FLOOR * np.max(np.abs(mu))]
     return sigma + 1.0 / mu
+
+
+def _shifted(A, B, sigma):
+    """``(A + sigma B).astype(dtype).tocsc()`` for CSC ``A``, ``B``, the same matrix bit for bit, without SciPy's
+    general sparse sum when the two share one canonical pattern (the pencil's do: the DAE's fixed sparsity).
+
+    SciPy adds two canonical matrices entry by entry (``a + sigma b``, the scalar product formed first) and
+    keeps only the nonzero sums; here the same products and sums on the shared pattern, then the zeros
+    dropped. ~1 ms less per shift at 770 nodes (three copies of the pattern fewer).
+    """
+    from scipy.sparse import csc_matrix
+
+    if not (A.format == "csc" and B.format == "csc" and A.has_canonical_format and B.has_canonical_format
+            and A.shape == B.shape and np.array_equal(A.indptr, B.indptr) and np.array_equal(A.indices, B.indices)):
+        return (A + sigma * B).astype(complex if np.iscomplexobj(sigma) else float).tocsc()
+    K = csc_matrix((A.data + B.data * sigma, A.indices.copy(), A.indptr.copy()), shape=A.shape)
+    K.eliminate_zeros()
+    return K
 
 
 #: the wobble shift sits this far (relative) from the rigid lambda0: in the stiff limit the pair tends to
