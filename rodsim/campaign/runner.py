@@ -210,30 +210,23 @@ def _unit_work(u: _Unit) -> float:
     """
     if u.theory_only:
         return 0.0
-    if u.work is not None:
-        return u.work
-    from rodsim import preflight
-    from rodsim.params import Numerics, Swimmer
+    if u.work is None:
+        from rodsim import preflight
+        from rodsim.params import Numerics, Swimmer
 
-    c = u.cases[0]
-    try:
-        sec = preflight.estimate(Swimmer(**c.inputs["swimmer"]), Numerics(**c.inputs["numerics"])).seconds
-    except Exception:  # noqa: BLE001 - the progress line must not stop the run: nodes then
-        sec = float(_nodes(c))
-    u.work = float(sec * len({c.key for c in u.cases}))
+        c = u.cases[0]
+        try:
+            sec = preflight.estimate(Swimmer(**c.inputs["swimmer"]), Numerics(**c.inputs["numerics"])).seconds
+        except Exception:  # noqa: BLE001 - the progress line must not stop the run: nodes then
+            sec = float(_nodes(c))
+        u.work = float(sec * len({c.key for c in u.cases}))
     return u.work
 
 
 def _dispatch_order(todo: list) -> None:
-    """Sort the units to compute (in place) into the order they are sent to the workers.
-
-    Branches first (many nodes, small P), then the other cases, the slowest first by the cost model
-    (:func:`_unit_work`: an SBT case at half the nodes costs ~10 RFT cases there, ~20 measured), theory-only
-    cases last; within that, a van der Corput order over the campaign's own order, so that a partial run
-    covers a sweep evenly (5, 45, 25, 65, ... deg rather than 5, 7.5, 10, ...). Ordered by nodes, the main
-    job's two SBT cases (5-6 s each) came after its RFT and free cases and ran at the very end, one
-    worker idle for the last ~1.5 s.
-    """
+    """Sort ``todo`` in place into the run order: branches (many nodes, small P), then the other cases slowest first
+    by the cost model (by nodes, the main job's SBT cases, 5-6 s each, ran last, one worker idle ~1.5 s), theory-only
+    last; within that a van der Corput order over the campaign's, so that a partial run covers a sweep evenly."""
     rank = {id(u): _spread(i) for i, u in enumerate(todo)}
     todo.sort(key=lambda u: (u.theory_only, u.kind != BRANCH,
                              -(_unit_nodes(u) if u.kind == BRANCH else _unit_work(u)),
@@ -386,10 +379,7 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
     def accept_branch(u: _Unit, res: dict):
         from .worker import _error_cases
 
-        brec, cases = res.get("branch") or {}, list(res.get("cases") or [])
-        texts = list(res.get("texts") or [])
-        if len(texts) != len(cases):
-            texts = [None] * len(cases)
+        brec, cases, texts = res.get("branch") or {}, list(res.get("cases") or []), res.get("texts") or []
         if brec.get("key") != u.key:  # worker ran other code: every case of the branch an error
             why = brec.get("message") or "the worker returned another branch"
             cases = _error_cases(u.spec.inputs, u.spec.id, u.key, code, why)
@@ -397,10 +387,10 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
                         result={"cases": [{"key": c["key"], "checksum": c["checksum"], "role": "grid", "P": None,
                                            "status": ERROR, "path": None} for c in cases],
                                 "cross_check": None, "located": None})
-            texts = [None] * len(cases)
+            texts = []
         stored = {}
-        for rec, text in zip(cases, texts):
-            rec = write(rec, text=text)
+        for i, rec in enumerate(cases):  # with the file text the worker made, when it sent one per case
+            rec = write(rec, text=texts[i] if len(texts) == len(cases) else None)
             stored[rec["key"]] = rec
         # the listing names what was stored (a record that had to become an error has another checksum)
         listing = (brec.get("result") or {}).get("cases") or []
