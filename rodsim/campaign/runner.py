@@ -176,6 +176,7 @@ class _Unit:
     key: str
     spec: object  # CaseSpec | BranchSpec
     cases: list  # the campaign cases it stands for
+    work: float | None = None  # _unit_work, once computed (the progress line asks for it several times)
 
     @property
     def theory_only(self) -> bool:
@@ -209,15 +210,27 @@ def _unit_work(u: _Unit) -> float:
     """
     if u.theory_only:
         return 0.0
-    from rodsim import preflight
-    from rodsim.params import Numerics, Swimmer
+    if u.work is None:
+        from rodsim import preflight
+        from rodsim.params import Numerics, Swimmer
 
-    c = u.cases[0]
-    try:
-        sec = preflight.estimate(Swimmer(**c.inputs["swimmer"]), Numerics(**c.inputs["numerics"])).seconds
-    except Exception:  # noqa: BLE001 - the progress line must not stop the run: nodes then
-        sec = float(_nodes(c))
-    return float(sec * len({c.key for c in u.cases}))
+        c = u.cases[0]
+        try:
+            sec = preflight.estimate(Swimmer(**c.inputs["swimmer"]), Numerics(**c.inputs["numerics"])).seconds
+        except Exception:  # noqa: BLE001 - the progress line must not stop the run: nodes then
+            sec = float(_nodes(c))
+        u.work = float(sec * len({c.key for c in u.cases}))
+    return u.work
+
+
+def _dispatch_order(todo: list) -> None:
+    """Sort ``todo`` in place into the run order: branches (many nodes, small P), then the other cases slowest first
+    by the cost model (by nodes, the main job's SBT cases, 5-6 s each, ran last, one worker idle ~1.5 s), theory-only
+    last; within that a van der Corput order over the campaign's, so that a partial run covers a sweep evenly."""
+    rank = {id(u): _spread(i) for i, u in enumerate(todo)}
+    todo.sort(key=lambda u: (u.theory_only, u.kind != BRANCH,
+                             -(_unit_nodes(u) if u.kind == BRANCH else _unit_work(u)),
+                             float(u.cases[0].meta.get("P_target") or 0.0), rank[id(u)]))
 
 
 def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = None, scheduler: str | None = None,
@@ -326,11 +339,11 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
 
     claims = Claims(out / "claims", stale_s=claim_stale_s)
 
-    def write(rec, kind="case"):
+    def write(rec, kind="case", text=None):
         # an OutputError (disk full, read-only) propagates: the loop below stops the run on it
-        # the stored record (JSON-safe, with the checksum its file has)
+        # the stored record (JSON-safe, with the checksum its file has); text: its file text from the worker
         try:
-            return store.put(rec, kind, durable=False)[0]
+            return store.put(rec, kind, durable=False, text=text)[0]
         except (TypeError, ValueError) as e:  # not strict JSON: keep the case, as an error
             keep = {k: rec.get(k) for k in ("schema", "key", "inputs", "code", "theory")}
             keep.update(status=ERROR, message=f"record not storable: {type(e).__name__}: {e}"[:500], result=None)
@@ -366,7 +379,7 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
     def accept_branch(u: _Unit, res: dict):
         from .worker import _error_cases
 
-        brec, cases = res.get("branch") or {}, list(res.get("cases") or [])
+        brec, cases, texts = res.get("branch") or {}, list(res.get("cases") or []), res.get("texts") or []
         if brec.get("key") != u.key:  # worker ran other code: every case of the branch an error
             why = brec.get("message") or "the worker returned another branch"
             cases = _error_cases(u.spec.inputs, u.spec.id, u.key, code, why)
@@ -374,9 +387,10 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
                         result={"cases": [{"key": c["key"], "checksum": c["checksum"], "role": "grid", "P": None,
                                            "status": ERROR, "path": None} for c in cases],
                                 "cross_check": None, "located": None})
+            texts = []
         stored = {}
-        for rec in cases:
-            rec = write(rec)
+        for i, rec in enumerate(cases):  # with the file text the worker made, when it sent one per case
+            rec = write(rec, text=texts[i] if len(texts) == len(cases) else None)
             stored[rec["key"]] = rec
         # the listing names what was stored (a record that had to become an error has another checksum)
         listing = (brec.get("result") or {}).get("cases") or []
@@ -421,12 +435,7 @@ def run_campaign(campaign: Campaign, out: str | Path, *, workers: int | None = N
         progress_cases(u, recs, shared=True)
         return "stored"
 
-    # branches and the slow cases first (many nodes, small P), theory-only cases last
-    # within that, a van der Corput order over the campaign's own order, so that a partial run
-    # covers a sweep evenly (5, 45, 25, 65, ... deg rather than 5, 7.5, 10, ...)
-    rank = {id(u): _spread(i) for i, u in enumerate(todo)}
-    todo.sort(key=lambda u: (u.theory_only, -_unit_nodes(u), float(u.cases[0].meta.get("P_target") or 0.0),
-                             rank[id(u)]))
+    _dispatch_order(todo)
     ex = None
     bound = False
     old_term = _on_sigterm_interrupt()
