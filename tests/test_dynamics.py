@@ -212,6 +212,17 @@ def test_the_tail_uses_the_measured_multiplier_else_the_prior():
     assert la.tail_factor == pytest.approx(1.0, rel=1e-12)  # its own, once measured
 
 
+def test_the_tail_never_takes_a_multiplier_below_the_hopf_floor():
+    from rodsim.dynamics.trajectory import LevelAttractor
+
+    la = LevelAttractor("unsettled", "", None, np.zeros(1), multiplier_floor=0.991)
+    assert la.tail_factor == pytest.approx(0.991 / 0.009, rel=1e-12)  # nothing measured: the floor
+    la.multiplier = 0.963  # abf 1.1 P_c's base level through rodsim.run (docs/attractor.md 2.7): below the floor
+    assert la.tail_factor == pytest.approx(0.991 / 0.009, rel=1e-12)
+    la.multiplier = 0.9931  # the study's run of the same case: above it, its own
+    assert la.tail_factor == pytest.approx(0.9931 / 0.0069, rel=1e-12)
+
+
 def _crossings(radii, period, sigma, start_amplitude):
     """What the acceptance sees after the last of a sequence of section radii (crossing states ``x* + r_k v``)."""
     from rodsim.dynamics.trajectory import orbit_accepted

@@ -259,17 +259,19 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
                 period_linear=period * sc.time if mode.is_complex else None, eigenvector_residual=mode.residual,
                 eigenvalue_error=mode.error * sc.rate)
     runs = []
+    # the tail's multiplier at every level is at least the Hopf normal form's (LevelAttractor.tail_factor)
     mu_hopf = hopf_multiplier(mode.lam.real, period)
     if y_start is not None:
         la = follow(dae, numerics, y_star, y_start, sigma=mode.lam.real, period=period, deadline=deadline,
-                    rtol=rtol, linear_start=False, on_cycle=on_cycle, multiplier_prior=mu_hopf)
+                    rtol=rtol, linear_start=False, on_cycle=on_cycle, multiplier_prior=mu_hopf,
+                    multiplier_floor=mu_hopf)
         runs.append((1.0, la))
     else:
         size = start_fraction * _steady_scale(dae, y_star)
         for sign in mode.signs:
             y0 = start_state(dae, y_star, mode, size, sign=sign)
             la = follow(dae, numerics, y_star, y0, sigma=mode.lam.real, period=period, deadline=deadline, rtol=rtol,
-                        on_cycle=on_cycle, multiplier_prior=mu_hopf)
+                        on_cycle=on_cycle, multiplier_prior=mu_hopf, multiplier_floor=mu_hopf)
             runs.append((sign, la))
     sign, base = runs[0]
     growth = [g for _, g in base.growth]
@@ -339,7 +341,8 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
                 y0, scale = landau_rescale(d, nr.y, y0, mode.lam)
             la = follow(d, numerics, nr.y, y0, sigma=mode.lam.real, period=prev_la.last_cycle.period,
                         deadline=deadline, rtol=min(rtol, r_base), linear_start=False, keep_last=False,
-                        on_cycle=on_cycle, plane=base.plane, multiplier_prior=mu_prior)
+                        on_cycle=on_cycle, plane=base.plane, multiplier_prior=mu_prior,
+                        multiplier_floor=mu_hopf)
             v = _level_values(d, la) if la.kind == PERIODIC else None
             recs.append(dict(_level_record(d, la, v, "level"), start_scale=scale))
             if la.kind != PERIODIC:
@@ -353,7 +356,8 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
     if levels and time.perf_counter() < deadline:
         lt = follow(dae, numerics, y_star, base.y_cross, sigma=mode.lam.real, period=base.last_cycle.period,
                     deadline=deadline, rtol=r_base / RTOL_REFINE, linear_start=False, keep_last=False,
-                    on_cycle=on_cycle, plane=base.plane, multiplier_prior=mu_prior)
+                    on_cycle=on_cycle, plane=base.plane, multiplier_prior=mu_prior,
+                        multiplier_floor=mu_hopf)
         vt = _level_values(dae, lt) if lt.kind == PERIODIC else None
         recs.append(_level_record(dae, lt, vt, f"base, rtol / {RTOL_REFINE:g}"))
         if vt is not None:

@@ -121,6 +121,7 @@ class LevelAttractor:
     plane: tuple | None = None  # the section's (normal, side, sense): a refined level crosses the same plane
 
     multiplier_prior: float = math.nan  # the coarser level's multiplier: used until this level measures its own
+    multiplier_floor: float = math.nan  # the Hopf normal form's exp(-2 Re lambda T): the tail's multiplier is never below
     refusals: int = 0  # agreeing cycle pairs refused because the motion was still in the linear regime
     refusal: str = ""  # why the last one was refused
     tightenings: int = 0  # IDA's tolerance divided because the linear mode did not grow at Re lambda
@@ -131,8 +132,15 @@ class LevelAttractor:
 
         ``mu`` is the measured multiplier, else the prior (a refined level is accepted after too few cycles
         to measure it: measured at abf 1.2 P_c, a refined level's orbit started from two different states
-        moved U_mean by 1e-4 while its last cycle-to-cycle change was 3.5e-6; the base multiplier 0.984)."""
+        moved U_mean by 1e-4 while its last cycle-to-cycle change was 3.5e-6; the base multiplier 0.984).
+
+        ``mu`` is never taken below ``multiplier_floor`` (the Hopf normal form's, when given): a measured ratio of
+        successive changes well below it is a faster mode's (the 0.18 pair) or noise, and shortens the tail and
+        with it the acceptance and the error bar (measured: abf 1.1 P_c through ``rodsim.run``, 0.963 measured
+        against 0.991; the code before accepted abf 1.1 P_c's 770-node level on a measured 0.768)."""
         mu = self.multiplier if math.isfinite(self.multiplier) else self.multiplier_prior
+        if math.isfinite(self.multiplier_floor) and not (math.isfinite(mu) and mu >= self.multiplier_floor):
+            mu = self.multiplier_floor
         return mu / (1.0 - mu) if math.isfinite(mu) and 0.0 < mu < 1.0 else 1.0
 
 
@@ -142,7 +150,8 @@ def _shape(dae, y):
 
 def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadline: float, rtol: float,
            linear_start: bool = True, max_cycles: int = MAX_CYCLES, keep_last: bool = True,
-           policy: str = "auto", on_cycle=None, plane=None, multiplier_prior: float = math.nan) -> LevelAttractor:
+           policy: str = "auto", on_cycle=None, plane=None, multiplier_prior: float = math.nan,
+           multiplier_floor: float = math.nan) -> LevelAttractor:
     """:func:`_follow`, once more with the other Newton policy when IDA stops before the first cycle.
 
     ``auto`` starts with the stored Jacobian, so its retry takes the iterate's, and the other way round.
@@ -155,13 +164,15 @@ def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadl
     """
     out = _follow(dae, numerics, y_star, y_start, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
                   linear_start=linear_start, max_cycles=max_cycles, keep_last=keep_last, policy=policy,
-                  on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior)
+                  on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior,
+                  multiplier_floor=multiplier_floor)
     first = "stored" if policy == "auto" else policy
     other = "iterate" if first == "stored" else "stored"
     if out.ida_failed and not out.cycles and time.perf_counter() < deadline:
         again = _follow(dae, numerics, y_star, y_start, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
                         linear_start=linear_start, max_cycles=max_cycles, keep_last=keep_last, policy=other,
-                        on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior)
+                        on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior,
+                  multiplier_floor=multiplier_floor)
         again.message += f" (retried with the {other} Jacobian: {out.message})"
         return again
     return out
@@ -169,7 +180,8 @@ def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadl
 
 def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadline: float, rtol: float,
             linear_start: bool = True, max_cycles: int = MAX_CYCLES, keep_last: bool = True,
-            policy: str = "auto", on_cycle=None, plane=None, multiplier_prior: float = math.nan) -> LevelAttractor:
+            policy: str = "auto", on_cycle=None, plane=None, multiplier_prior: float = math.nan,
+           multiplier_floor: float = math.nan) -> LevelAttractor:
     """The attractor reached from ``y_start`` on ``dae`` (see the module docstring).
 
     Parameters
@@ -190,9 +202,12 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
     multiplier_prior : the slowest multiplier of the return map as a coarser level measured it (or the Hopf
         normal form's, :func:`rodsim.dynamics.attractor.hopf_multiplier`): the acceptance test and the
         cycle-to-cycle error use it until this level measures its own.
+    multiplier_floor : the Hopf normal form's multiplier: the tail never takes a smaller one
+        (:attr:`LevelAttractor.tail_factor`).
     """
     t_wall = time.perf_counter()
-    out = LevelAttractor(UNSETTLED, "", dae, np.array(y_star, float), multiplier_prior=float(multiplier_prior))
+    out = LevelAttractor(UNSETTLED, "", dae, np.array(y_star, float), multiplier_prior=float(multiplier_prior),
+                         multiplier_floor=float(multiplier_floor))
     dt = period / SAMPLES_PER_PERIOD
     observer = Observer(dae, y_star)
     sw = dae.swimmer
