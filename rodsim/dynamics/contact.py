@@ -121,12 +121,14 @@ class _Pairs:
 
 
 def _gap(X, pairs, s_nodes, r, a, reach):
-    """:func:`gap` with the static pairs given; also returns the candidate pairs ``(I, J)``."""
+    """:func:`gap` with the static pairs given; also returns the candidate pairs ``(I, J)`` and their distances
+    and closest-point offsets ``(dist, off)`` (the pass-through test's at this shape)."""
     I, J = pairs.candidates(X, reach)
     self_gap, pair = math.inf, None
+    dist = off = None
     if len(I):
         u = X[1:] - X[:-1]
-        dist, _ = _segment_distance(X[I], u[I], X[J], u[J])
+        dist, off = _segment_distance(X[I], u[I], X[J], u[J])
         k = int(np.argmin(dist))
         self_gap, pair = float(dist[k] - 2.0 * r), (int(I[k]), int(J[k]))
     head_gap = math.inf
@@ -134,7 +136,7 @@ def _gap(X, pairs, s_nodes, r, a, reach):
         beyond = s_nodes > MIN_ARCLENGTH_RADII * r
         if np.any(beyond):
             head_gap = float(np.min(np.linalg.norm(X[beyond] - np.array([0.0, 0.0, -a]), axis=1)) - (a + r))
-    return Gap(self_gap, pair, head_gap), (I, J)
+    return Gap(self_gap, pair, head_gap), (I, J, dist, off)
 
 
 def gap(X, s_nodes, r, a=0.0, reach=None) -> Gap:
@@ -172,32 +174,40 @@ class ContactMonitor:
         # one screening for both tests, each chunk pair within twice the larger motion of its two chunks plus 2 r:
         # every pair the pass-through test can flag (both distances within twice its own nodes' motion plus 2 r)
         # and every contact (< 2 r) is among them; the closest clearance is measured over these pairs
-        g, (I, J) = _gap(X, self._pairs, self.s, self.r, self.a, 2.0 * self._pairs.chunk_max(step) + 2.0 * self.r)
+        g, cand = _gap(X, self._pairs, self.s, self.r, self.a, 2.0 * self._pairs.chunk_max(step) + 2.0 * self.r)
         self.closest = min(self.closest, g.self_gap / self.r, g.head_gap / self.r)
         if g.self_gap < 0.0:
             return (f"self-contact: segments {g.pair[0]} and {g.pair[1]} are {g.self_gap + 2 * self.r:.3g} apart "
                     f"(< 2 r = {2 * self.r:.3g}, lengths in L)")
         if g.head_gap < 0.0:
             return f"the filament reaches the head: clearance {g.head_gap:.3g} (< 0, lengths in L)"
-        msg = self._pass_through(X, I, J) if self.prev is not None else None
+        msg = self._pass_through(X, *cand) if self.prev is not None else None
         self.prev = X.copy()
         return msg
 
-    def _pass_through(self, X, I, J):
-        """Two far-apart segments (of the candidates ``I``, ``J``) that swapped sides since the previous sample."""
+    def _pass_through(self, X, I, J, d1=None, off1=None):
+        """Two far-apart segments (of the candidates ``I``, ``J``, at distances ``d1`` with closest-point offsets
+        ``off1`` in ``X``: :func:`_gap`'s) that swapped sides since the previous sample."""
         if not len(I):
             return None
         Y = self.prev
         u0, u1 = Y[1:] - Y[:-1], X[1:] - X[:-1]
+        if d1 is None:
+            d1, off1 = _segment_distance(X[I], u1[I], X[J], u1[J])
+        # the two segments' own motion bounds how close they came between the samples
+        step = np.linalg.norm(X - Y, axis=1)
+        reach = np.max(np.stack([step[I], step[I + 1], step[J], step[J + 1]]), axis=0) * 2.0 + 2.0 * self.r
+        # only pairs within reach now can be flagged (``near`` below): the rest are left out before the previous
+        # shape's distances are measured (the same pairs flagged, in the same order)
+        keep = np.flatnonzero(d1 < reach)
+        if not len(keep):
+            return None
+        I, J, d1, off1, reach = I[keep], J[keep], d1[keep], off1[keep], reach[keep]
         d0, off0 = _segment_distance(Y[I], u0[I], Y[J], u0[J])
-        d1, off1 = _segment_distance(X[I], u1[I], X[J], u1[J])
         n0 = np.cross(u0[I], u0[J])
         n1 = np.cross(u1[I], u1[J])
         v0 = np.einsum("ij,ij->i", n0, off0)
         v1 = np.einsum("ij,ij->i", n1, off1)
-        # the two segments' own motion bounds how close they came between the samples
-        step = np.linalg.norm(X - Y, axis=1)
-        reach = np.max(np.stack([step[I], step[I + 1], step[J], step[J + 1]]), axis=0) * 2.0 + 2.0 * self.r
         near = (d0 < reach) & (d1 < reach)
         nn0, nn1 = np.linalg.norm(n0, axis=1), np.linalg.norm(n1, axis=1)
         aligned = np.einsum("ij,ij->i", n0, n1) > 0.5 * nn0 * nn1  # the pair's normal kept its direction
