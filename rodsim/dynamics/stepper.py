@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import kernels as _kernels
 from ..hydro.base import OPERATOR
 from ..steady.ida import Counters, effective_tolerances, guarded_residual, make_ida, stop_check
 from ..steady.krylov import banded_psolve
@@ -73,10 +74,14 @@ def _banded_policy_callbacks(dae, guard, cnt, stopped, policy_box):
     """Preconditioner and product callbacks: the stored Jacobian (IDA's setups) or the iterate's."""
     import sksundae as sun
 
+    import scipy.sparse as sp
+
+    from ..kernels.sparse import pencil_matvec
     from ..linalg import BorderedBanded
 
     bb = BorderedBanded(dae.sparsity, n_border=getattr(dae, "n_border", 2))
     store = {"Jy": None, "Jyp": None, "ok": False, "y": None, "cj": None, "setups": 0}
+    csr = getattr(dae, "csr", None)  # the pattern's CSR order (SwimmerDAE); else SciPy's conversions
 
     def refresh(yy, yyp, cj):
         try:
@@ -98,7 +103,10 @@ def _banded_policy_callbacks(dae, guard, cnt, stopped, policy_box):
             return
         cnt.njev += 1
         cnt.nlu += 1
-        store["Jy"], store["Jyp"] = dae.matrix(Jy).tocsr(), dae.matrix(Jyp).tocsr()
+        # dae.matrix(J).tocsr()'s values without the conversions (dae.csr's order: the same CSR arrays, so the
+        # same products; the conversions were ~5% of the abf 1.2 P_c attractor's profile)
+        store["Jy"], store["Jyp"] = (Jy[csr[2]], Jyp[csr[2]]) if csr is not None else (
+            dae.matrix(Jy).tocsr(), dae.matrix(Jyp).tocsr())
         store["ok"] = bb.factor(data)
         store["y"], store["cj"] = np.array(yy, float), cj
         if not store["ok"]:
@@ -125,8 +133,21 @@ def _banded_policy_callbacks(dae, guard, cnt, stopped, policy_box):
         if stopped() or store["Jy"] is None:
             Jv[:] = v
             return
-        v = np.asarray(v)
-        Jv[:] = store["Jy"] @ v + cj * (store["Jyp"] @ v)
+        if csr is None:
+            v = np.asarray(v)
+            Jv[:] = store["Jy"] @ v + cj * (store["Jyp"] @ v)
+            return
+        indptr, indices, _ = csr
+        v = np.array(v, dtype=float)  # a writable copy: IDA's vector is read-only (one kernel signature)
+        if _kernels.compiled():
+            out = np.empty(len(v))
+            pencil_matvec(indptr, indices, store["Jy"], store["Jyp"], v, float(cj), out)
+            Jv[:] = out
+            return
+        n = len(v)
+        A = sp.csr_matrix((store["Jy"], indices, indptr), shape=(n, n))
+        B = sp.csr_matrix((store["Jyp"], indices, indptr), shape=(n, n))
+        Jv[:] = A @ v + cj * (B @ v)
 
     return sun.ida.IDAPrecond(psetup, psolve), sun.ida.IDAJacTimes(None, jvsolve)
 
