@@ -32,7 +32,7 @@ from rodsim.steady.drive import scaled  # noqa: E402
 QUANTITIES = ("period", "U_mean", "delta_U_mean", "amplitude", "omega_mean", "lab_rate")
 
 
-def _run(sw, tighten: float):
+def _run(sw, tighten: float, wall: float):
     find = A.find_attractor
     saved = (T.CYCLE_TOL, T.TAIL_TOL, D.find_attractor)
     if tighten != 1.0:
@@ -40,7 +40,7 @@ def _run(sw, tighten: float):
         D.find_attractor = functools.partial(find, rtol=A.ATTRACTOR_RTOL / tighten)
     try:
         c0 = time.process_time()
-        r = rodsim.run(sw, Numerics())
+        r = rodsim.run(sw, Numerics(attractor_wall_time_max=wall))
         return r, time.process_time() - c0
     finally:
         T.CYCLE_TOL, T.TAIL_TOL, D.find_attractor = saved
@@ -52,6 +52,8 @@ def main():
     ap.add_argument("--torque", type=float, default=None, help="the preset's torque, N m (abf: 5.02e-15)")
     ap.add_argument("--P", type=float, default=None, help="scale the bending stiffness to this P instead")
     ap.add_argument("--tighten", type=float, default=10.0)
+    ap.add_argument("--wall", type=float, default=900.0, help="each run's attractor budget, s (numerics."
+                    "attractor_wall_time_max; the tighter run needs more on a loaded machine)")
     args = ap.parse_args()
     if args.torque is None and args.P is None and args.preset == "abf":
         args.torque = 5.02e-15
@@ -60,7 +62,7 @@ def main():
         sw = scaled(sw, args.P / sw.P)
     runs = []
     for k in (1.0, args.tighten):
-        r, cpu = _run(sw, k)
+        r, cpu = _run(sw, k, args.wall)
         a = r.attractor or {}
         lv = " / ".join(f"{x['nodes']}: {x['cycles']}" for x in a.get("levels", []))
         print(f"# tighten {k:g}: {r.status}, attractor {a.get('attractor')}, cpu {cpu:.1f} s, cycles per level {lv}",
