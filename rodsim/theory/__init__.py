@@ -19,7 +19,7 @@ import numpy as np
 
 from . import closed, corrected, firstorder, free, resistance
 from .closed import Helix
-from .firstorder import Curve, FirstOrder, Physics, first_order, first_order_helix, helix_curve
+from .firstorder import Curve, FirstOrder, Physics, axial_first_order, first_order, first_order_helix, helix_curve
 
 __all__ = [
     "closed",
@@ -42,20 +42,6 @@ __all__ = [
 
 _PANELS_PER_TURN = 4
 _ORDER = 8
-
-#: the last axial first order solved, ``[(key, FirstOrder)]``: :func:`summary` and :func:`first_order_shape` of
-#: one swimmer (a branch case asks for both) share one quadrature (~5 ms); both only read it
-_LAST_FIRST_ORDER: list = []
-
-
-def _axial_first_order(sw, panels_per_turn: int, order: int):
-    """:func:`.firstorder.first_order_helix` of ``sw``, the previous call's when it was for the same arguments."""
-    key = (sw, panels_per_turn, order)
-    if _LAST_FIRST_ORDER and _LAST_FIRST_ORDER[0][0] == key:
-        return _LAST_FIRST_ORDER[0][1]
-    fo = first_order_helix(sw, panels_per_turn=panels_per_turn, order=order)
-    _LAST_FIRST_ORDER[:] = [(key, fo)]
-    return fo
 
 
 def summary(swimmer, *, panels_per_turn: int = _PANELS_PER_TURN, order: int = _ORDER) -> dict:
@@ -91,7 +77,7 @@ def summary(swimmer, *, panels_per_turn: int = _PANELS_PER_TURN, order: int = _O
     p = Helix.from_swimmer(sw)
     # one pass, each stage taking the previous one's values: printed -> exact first order -> corrected
     pr = closed.printed(p, rate, held)
-    fo = _axial_first_order(sw, panels_per_turn, order)
+    fo = axial_first_order(sw, panels_per_turn, order)
     co = corrected.from_printed(p, pr, held)
     drL = fo.dr_L
     out = dict(
@@ -152,7 +138,7 @@ def first_order_shape(swimmer, s, *, panels_per_turn: int = _PANELS_PER_TURN, or
     if getattr(swimmer, "motion", "axial") == "free":
         ff = free.first_order_free_helix(swimmer, panels_per_turn=panels_per_turn, order=order)
         return ff.shape_at(np.atleast_1d(np.asarray(s, float)))
-    fo = _axial_first_order(swimmer, panels_per_turn, order)
+    fo = axial_first_order(swimmer, panels_per_turn, order)
     return fo.shape_at(np.atleast_1d(np.asarray(s, float)))
 
 

@@ -16,6 +16,7 @@ matrices are returned too. SI throughout.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Callable
@@ -372,3 +373,13 @@ def first_order_helix(sw, *, panels_per_turn: int = 4, order: int = 8, alpha: fl
     curve = helix_curve(a, sw.wavelength, sw.L, sw.handedness)
     panels = max(1, int(math.ceil(sw.turns * panels_per_turn)))
     return first_order(curve, Physics.from_swimmer(sw), panels=panels, order=order, kinematics=kinematics)
+
+
+@functools.lru_cache(maxsize=1)
+def axial_first_order(sw, panels_per_turn: int = 4, order: int = 8) -> FirstOrder:
+    """:func:`first_order_helix` of ``sw``, the previous call's when it was for the same arguments.
+
+    The theory's summary and first-order shape of one swimmer (a branch case asks for both) share one
+    quadrature (~5 ms); both only read it. ``sw`` is a frozen (hashable) :class:`rodsim.params.Swimmer`.
+    """
+    return first_order_helix(sw, panels_per_turn=panels_per_turn, order=order)
