@@ -17,11 +17,9 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_write_png
 from ..status import STEADY
 from .analysis import alpha_star, rel_err
 from .analysis import finite_or_nan as _num
@@ -191,17 +189,12 @@ def _stiffness_figure(pre, st):
     return fig
 
 
-def motion_section(rows, records: dict, campaign, out: Path | None, lines: list, figures: list | None = None
-                   ) -> list[dict]:
-    """Append the ``## Axial against free swimming`` section to ``lines``; return the rows.
-
-    ``figures``: a list to which the section's figures are appended as
+def motion_section(rows, records: dict, campaign, lines: list, figures: list) -> list[dict]:
+    """Append the ``## Axial against free swimming`` section to ``lines`` and its figures to ``figures``, as
     :class:`rodsim.campaign.report.section.Figure` specs (drawn later, :mod:`rodsim.campaign.report.render`);
-    None: they are drawn into ``out`` here.
-    """
+    return the rows."""
     from .report.section import Figure
 
-    specs = []
     rows = motion_rows(rows, records)
     lines.append("## Axial against free swimming (motion)\n")
     lines.append(
@@ -232,7 +225,7 @@ def motion_section(rows, records: dict, campaign, out: Path | None, lines: list,
                 star.append((pre, f"simulation, {m}", alpha_star(_arr(sim[m], "alpha_deg"), _arr(sim[m], "delta_U"))))
         Ps = sorted({_g(r["P"], ".3g") for r in ang if not r["theory_only"]})
         name = f"motion_angle_{pre}.png"
-        specs.append(Figure(name, _angle_figure, dict(pre=pre, th=th, sim=sim, Ps=Ps)))
+        figures.append(Figure(name, _angle_figure, dict(pre=pre, th=th, sim=sim, Ps=Ps)))
         lines.append(f"### {pre}: against the helix angle\n\n![{pre} axial vs free]({name})\n")
         _table(lines, _pairs(ang, "alpha_deg"), "alpha [deg]", "alpha_deg")
     if star:
@@ -247,7 +240,7 @@ def motion_section(rows, records: dict, campaign, out: Path | None, lines: list,
         if not st:
             continue
         name = f"motion_stiffness_{pre}.png"
-        specs.append(Figure(name, _stiffness_figure, dict(pre=pre, st=st)))
+        figures.append(Figure(name, _stiffness_figure, dict(pre=pre, st=st)))
         lines.append(f"### {pre}: against the stiffness\n\n![{pre} stiffness, axial vs free]({name})\n")
         _table(lines, _pairs(st, "P"), "P", "P")
         for m in ("axial", "free"):
@@ -261,9 +254,4 @@ def motion_section(rows, records: dict, campaign, out: Path | None, lines: list,
                          f"{_g(within, '.3g') if within is not None else 'none'} (steady cases {len(s)} of "
                          f"{len([r for r in st if r['mo_motion'] == m])}).")
         lines.append("")
-    if figures is not None:
-        figures.extend(specs)
-    else:
-        for f in specs:
-            atomic_write_png(Path(out) / f.file, f.draw(**f.data))
     return rows

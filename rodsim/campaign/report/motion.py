@@ -12,5 +12,5 @@ def section(rows, *, records, campaign) -> Section:
     from ..motion import motion_section
 
     s = Section()
-    motion_section(rows, records, campaign, None, s.lines, figures=s.figures)
+    motion_section(rows, records, campaign, s.lines, s.figures)
     return s

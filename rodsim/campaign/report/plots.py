@@ -2,22 +2,20 @@
 
 Theory is drawn as lines, the simulation as markers. Each function takes the
 rows a section chose (:mod:`rodsim.campaign.analysis` rows, SI units) and
-returns the figure; :func:`render` draws a :class:`.section.Figure` and writes
-it atomically as a PNG. matplotlib (Agg) is imported on first use.
+returns the figure; a :class:`.section.Figure` names one of them, and
+:mod:`.render` draws it into a PNG. matplotlib (Agg) is imported on first use.
 """
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 
 from ..analysis import _ERR_COL, FLOOR_OF, QUANTITY_LABEL as QLABEL, column as _arr, drive_sign
-from ...atomic import atomic_write_png
 from ...status import STEADY
 
-__all__ = ["render"]
+__all__: list[str] = []  # the drawing functions are named by their specs (:func:`.render.draw_png`)
 
 
 def _plt():
@@ -27,15 +25,6 @@ def _plt():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def render(spec, out: Path) -> Path:
-    """Draw ``spec`` (a :class:`.section.Figure`) and write ``out / spec.file`` (PNG, 110 dpi).
-
-    ``spec.draw`` is the name of a function here, or a callable ``(**data) -> matplotlib Figure``
-    (a section module's own drawing function)."""
-    fn = spec.draw if callable(spec.draw) else globals()[spec.draw]
-    return atomic_write_png(Path(out) / spec.file, fn(**spec.data))
 
 
 # ---------------------------------------------------------------- angle sweep
