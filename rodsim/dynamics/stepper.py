@@ -37,9 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import kernels as _kernels
 from ..hydro.base import OPERATOR
-from ..steady.ida import Counters, effective_tolerances, guarded_residual, make_ida, stop_check
+from ..steady.ida import Counters, effective_tolerances, guarded_residual, make_ida, pencil_product, stop_check
 from ..steady.krylov import banded_psolve
 
 __all__ = ["Stepper", "Sample", "POLICIES", "AUTO_WINDOW", "StepperFailure", "algebraic_rates"]
@@ -74,9 +73,6 @@ def _banded_policy_callbacks(dae, guard, cnt, stopped, policy_box):
     """Preconditioner and product callbacks: the stored Jacobian (IDA's setups) or the iterate's."""
     import sksundae as sun
 
-    import scipy.sparse as sp
-
-    from ..kernels.sparse import pencil_matvec
     from ..linalg import BorderedBanded
 
     bb = BorderedBanded(dae.sparsity, n_border=getattr(dae, "n_border", 2))
@@ -137,17 +133,7 @@ def _banded_policy_callbacks(dae, guard, cnt, stopped, policy_box):
             v = np.asarray(v)
             Jv[:] = store["Jy"] @ v + cj * (store["Jyp"] @ v)
             return
-        indptr, indices, _ = csr
-        v = np.array(v, dtype=float)  # a writable copy: IDA's vector is read-only (one kernel signature)
-        if _kernels.compiled():
-            out = np.empty(len(v))
-            pencil_matvec(indptr, indices, store["Jy"], store["Jyp"], v, float(cj), out)
-            Jv[:] = out
-            return
-        n = len(v)
-        A = sp.csr_matrix((store["Jy"], indices, indptr), shape=(n, n))
-        B = sp.csr_matrix((store["Jyp"], indices, indptr), shape=(n, n))
-        Jv[:] = A @ v + cj * (B @ v)
+        pencil_product(csr, store["Jy"], store["Jyp"], v, cj, Jv)
 
     return sun.ida.IDAPrecond(psetup, psolve), sun.ida.IDAJacTimes(None, jvsolve)
 

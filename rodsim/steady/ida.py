@@ -39,7 +39,7 @@ from .newton import NewtonResult, newton_steady, succeeded
 from .relax import linear_response_size, relaxation_time, shape_roundoff  # noqa: F401 - shape_roundoff: kept importable here
 
 __all__ = ["linear_response_size", "shape_roundoff", "make_ida", "effective_tolerances", "relax", "Relaxation", "Counters", "shape_rate", "max_edge_turn",
-           "stop_check", "guarded_residual"]
+           "stop_check", "guarded_residual", "pencil_product"]
 
 ROUNDOFF_MARGIN = 100.0
 MAX_EDGE_TURN = math.radians(170.0)
@@ -304,27 +304,38 @@ class BandedGMRES:
         if self.stopped() or self.Jy is None:
             Jv[:] = v
             return
-        v = np.array(v, dtype=float)  # a writable copy: IDA's vector is read-only (one kernel signature)
-        indptr, indices, _ = self.dae.csr
-        if _kernels.compiled():
-            from ..kernels.sparse import pencil_matvec
-
-            out = np.empty(len(v))
-            pencil_matvec(indptr, indices, self.Jy, self.Jyp, v, float(cj), out)
-            Jv[:] = out
-            return
-        import scipy.sparse as sp
-
-        n = len(v)
-        A = sp.csr_matrix((self.Jy, indices, indptr), shape=(n, n))
-        B = sp.csr_matrix((self.Jyp, indices, indptr), shape=(n, n))
-        Jv[:] = A @ v + cj * (B @ v)
+        pencil_product(self.dae.csr, self.Jy, self.Jyp, v, cj, Jv)
 
     def callbacks(self):
         """scikit-sundae's ``(precond, jactimes)`` of this object."""
         import sksundae as sun
 
         return sun.ida.IDAPrecond(self.psetup, self.psolve), sun.ida.IDAJacTimes(None, self.jvsolve)
+
+
+
+def pencil_product(csr, dy, dyp, v, cj, Jv) -> None:
+    """``Jv = J_y v + cj J_yp v``, the pencil's values ``dy``, ``dyp`` in the CSR order ``csr`` (``dae.csr``):
+    the body of every banded IDA's Jacobian-times-vector.
+
+    One compiled call (:func:`rodsim.kernels.sparse.pencil_matvec`) when the kernels are compiled, else SciPy's
+    two CSR products: the same sums in the same order.
+    """
+    indptr, indices, _ = csr
+    v = np.array(v, dtype=float)  # a writable copy: IDA's vector is read-only (one kernel signature)
+    if _kernels.compiled():
+        from ..kernels.sparse import pencil_matvec
+
+        out = np.empty(len(v))
+        pencil_matvec(indptr, indices, dy, dyp, v, float(cj), out)
+        Jv[:] = out
+        return
+    import scipy.sparse as sp
+
+    n = len(v)
+    A = sp.csr_matrix((dy, indices, indptr), shape=(n, n))
+    B = sp.csr_matrix((dyp, indices, indptr), shape=(n, n))
+    Jv[:] = A @ v + cj * (B @ v)
 
 
 def max_edge_turn(dae, y) -> float:
