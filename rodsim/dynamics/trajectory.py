@@ -485,7 +485,8 @@ def _after_cycle(out, state, cyc, g, sigma, dae, y_star, shape_star):
                 if f == 1.0 and math.isfinite(sat_lin):
                     f = min(_x.JUMP_FAR_MAX, _x.JUMP_SATURATION_FRACTION * sat_lin / amp)
                     f = f if f >= FAR_LANDAU_MIN else 1.0
-            elif math.isfinite(sat) and _x.JUMP_SATURATION_FRACTION * sat > 1.5 * amp:
+            elif (math.isfinite(sat) and _x.JUMP_SATURATION_FRACTION * sat > 1.5 * amp
+                  and abs(g / sigma - 1) < FIT_BAND):
                 f = min(_x.JUMP_MAX, _x.JUMP_SATURATION_FRACTION * sat / amp)
         else:
             f = 1.0 + APPROACH_JUMP * g / sigma
