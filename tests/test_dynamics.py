@@ -64,6 +64,20 @@ def test_jump_factor_only_in_the_linear_regime_and_below_the_caps():
     assert X.jump_factor(-s, -s, 1e-4, math.inf, 0.05) == 1.0  # decaying: never
 
 
+def test_landau_jump_only_on_a_cycle_the_landau_law_describes():
+    # the measured case (abf free, 98 nodes, 1.2 P_c): the Landau fit to cycles at 0.04-0.05 L put the orbit at
+    # 1.28 L; at 0.051 L growing at 0.99 sigma the jump is JUMP_MAX; at 0.39 L growing at 1.58 sigma (the jump's
+    # transient two cycles on) none: that second jump, by 2.6, was the one IDA failed to restart from
+    s, sat, band = 42.5, 1.28, 0.5
+    assert X.landau_jump_factor(0.99 * s, s, 0.0507, sat, band) == X.JUMP_MAX
+    assert X.landau_jump_factor(1.58 * s, s, 0.39, sat, band) == 1.0
+    assert X.landau_jump_factor(1.2 * s, s, 0.39, sat, band) == pytest.approx(X.JUMP_SATURATION_FRACTION * sat / 0.39)
+    assert X.landau_jump_factor(0.4 * s, s, 0.39, sat, band) == 1.0  # slowed by more than the band
+    assert X.landau_jump_factor(s, s, 0.8, sat, band) == 1.0  # the target 1.02 L is within 1.5x of 0.8 L
+    assert X.landau_jump_factor(s, s, 0.05, math.inf, band) == 1.0  # no saturation predicted
+    assert X.landau_jump_factor(-s, -s, 0.05, sat, band) == 1.0  # decaying: never
+
+
 @pytest.mark.parametrize("law", ["supercritical", "subcritical"])
 def test_far_jumps_follow_linear_growth_and_stop_where_it_slows(law):
     # a synthetic amplitude obeying a Landau law, its per-cycle rate measured with a damping bias (IDA's: the held

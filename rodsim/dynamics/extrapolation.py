@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 
-__all__ = ["rre", "jump_factor", "far_jump_factor", "landau_amplitude", "scale_deviation", "keep_edge_lengths", "edge_lengths",
+__all__ = ["rre", "jump_factor", "far_jump_factor", "landau_jump_factor", "landau_amplitude", "scale_deviation", "keep_edge_lengths", "edge_lengths",
            "with_edge_lengths", "LINEAR_BAND", "JUMP_MAX",
            "RRE_AMPLITUDE_BAND", "RRE_RANK", "NONLINEAR_BAND"]
 
@@ -125,6 +125,24 @@ def far_jump_factor(rate: float, rate_linear: float, amplitude: float, saturatio
         return 1.0
     target = min(JUMP_FAR_MAX * amplitude, JUMP_SATURATION_FRACTION * saturation)
     return max(1.0, target / amplitude)
+
+
+def landau_jump_factor(rate: float, sigma: float, amplitude: float, saturation: float, band: float) -> float:
+    """The growth-jump factor towards a predicted ``saturation`` amplitude beyond the linear regime (1: no jump).
+
+    Jump to ``JUMP_SATURATION_FRACTION`` of ``saturation`` (by at most :data:`JUMP_MAX`) when that is more than
+    1.5 times the ``amplitude``, and only on a cycle whose growth ``rate`` is within ``band`` (relative) of
+    ``sigma``: a cycle the Landau law ``g = sigma + c A^2`` can describe. A rate outside it is a restart's
+    transient, not a measurement of where the orbit is. Measured why: abf in free motion at 98 nodes, 1.2 P_c,
+    jumped by 8 from 0.051 L to 0.46 L (saturation 1.28 L fitted to cycles at 0.04-0.05 L); two cycles later, at
+    0.39 L and growing at 1.58 sigma (the jump's transient), it jumped by 2.6 more, and IDA's corrector failed at
+    the restart (h = 8.7e-11). Without the second jump the level is periodic at 0.78 L after 143 cycles.
+    """
+    if not (sigma > 0 and math.isfinite(rate) and math.isfinite(saturation) and amplitude > 0
+            and abs(rate / sigma - 1.0) < band):
+        return 1.0
+    target = JUMP_SATURATION_FRACTION * saturation
+    return min(JUMP_MAX, target / amplitude) if target > 1.5 * amplitude else 1.0
 
 
 def _edges(dae, y):

@@ -394,6 +394,8 @@ def _after_cycle(out, state, cyc, g, sigma, dae, y_star, shape_star):
         else:
             g = math.nan  # not a measurement of the growth: the convergence test below refuses on it too
     fresh = state["since_restart"] >= 2 and math.isfinite(g)
+    # the growth of the cycle before, when it was measured (a Landau jump waits for two that agree: SETTLE_BAND)
+    g_before, state["g_fresh"] = state.get("g_fresh", math.nan), (g if fresh else math.nan)
     if fresh and sigma > 0 and abs(g / sigma - 1) < FIT_BAND:
         state["fit"].append((amp, g))
         if abs(g / sigma - 1) <= _x.LINEAR_BAND:
@@ -485,9 +487,14 @@ def _after_cycle(out, state, cyc, g, sigma, dae, y_star, shape_star):
                 if f == 1.0 and math.isfinite(sat_lin):
                     f = min(_x.JUMP_FAR_MAX, _x.JUMP_SATURATION_FRACTION * sat_lin / amp)
                     f = f if f >= FAR_LANDAU_MIN else 1.0
-            elif (math.isfinite(sat) and _x.JUMP_SATURATION_FRACTION * sat > 1.5 * amp
-                  and abs(g / sigma - 1) < FIT_BAND):
-                f = min(_x.JUMP_MAX, _x.JUMP_SATURATION_FRACTION * sat / amp)
+            elif not state.get("landau_wait") or abs(g - g_before) <= SETTLE_BAND * sigma:
+                # after a Landau jump, the next one waits until the growth has settled: the cycles after a jump
+                # into the nonlinear regime carry its transient (measured, abf free at 98 nodes, 1.5 P_c: from
+                # 0.051 L to 0.43 L, then -5.1 and 0.81 Re lambda; the second jump from there, by 2.4, and IDA's
+                # corrector failed at the restart, h = 8.7e-11)
+                state["landau_wait"] = False
+                f = _x.landau_jump_factor(g, sigma, amp, sat, FIT_BAND)
+                state["landau_wait"] = f > 1.0 + 1e-9
         else:
             f = 1.0 + APPROACH_JUMP * g / sigma
         if f > 1.0 + 1e-9:
