@@ -1,9 +1,10 @@
 """abf in free motion past its loss of stability (issue 21, docs/attractor.md 4.1): a slowly converging cycle.
 
-At 1.2 P_c (P = 14.52; the default resolution's base level, 194 nodes: at 12 and 6 intervals per turn IDA stops
-during the growth, 23 and 28 cycles in) the whirling orbit attracts along one real multiplier near the Hopf normal
+At 1.2 P_c (P = 14.52; the default resolution's base level, 194 nodes) the whirling orbit attracts along one real multiplier near the Hopf normal
 form's ``exp(-2 Re lambda T)`` = 0.9929, on which the rank-2 RRE fails; the search reaches it along that
-multiplier (``slowmode.slow_step``). About 150 cycles, ~3 min on an idle core.
+multiplier (``slowmode.slow_step``). About 150 cycles, ~3 min on an idle core. At 12 intervals per turn (98 nodes)
+IDA used to stop during the growth, at the restart after a Landau jump made on an earlier jump's transient
+(``extrapolation.landau_jump_factor``); the coarse test checks that level reaches its orbit (~2 min).
 """
 
 from __future__ import annotations
@@ -77,3 +78,33 @@ def test_the_accepted_orbit_stays_put_under_plain_integration(free, monkeypatch)
     # transient; docs/attractor.md 4.1)
     U = np.array([c.U_mean for c in la.cycles[1:]]) * d.scales.speed
     assert abs(float(np.mean(U)) - a.values["U_mean"]) <= a.error_terms["U_mean"]["cycles"]
+
+
+P_C_98 = 12.541  # P_c at 12 intervals per turn (98 nodes): scripts/attractor_study.py --case abf-free --intervals-per-turn 12
+
+
+@pytest.fixture(scope="module")
+def coarse():
+    sw0 = rodsim.preset("abf", motion="free")
+    nu = Numerics(intervals_per_turn=12)
+    nu1 = dataclasses.replace(nu, intervals_per_turn=nu.per_turn(sw0), extrapolate=False)
+    nu1 = dataclasses.replace(nu1, nodes=nu1.nodes_for(sw0))
+    prev = None
+    for p in list(np.geomspace(0.05, 8.0, 10)) + list(np.geomspace(8.0, 1.2 * P_C_98, 12)):
+        d, y, st, prev = _at(sw0, p, nu1, prev)
+    lam = complex(st.growth_rate, st.growth_frequency) / d.scales.rate
+    return d, find_attractor(d.swimmer, nu1, d, y, lam, deadline=time.perf_counter() + WALL, levels=False)
+
+
+def test_coarse_free_motion_grows_to_its_orbit(coarse):
+    # at 12 intervals per turn IDA stopped during the growth (23 cycles in, at 0.39 L): a second Landau jump made
+    # on the first one's transient (extrapolation.landau_jump_factor). Now the level is periodic
+    d, a = coarse
+    assert d.N == 98
+    assert a.kind == "periodic", a.message
+    L = d.swimmer.L
+    # against the default base level's orbit (194 nodes, 4.1): 0.7788 L and 20.056 deg. MEASURED here 0.7848 L
+    # (0.77 % above) and 20.21 deg (0.15 deg above). The margins are the next refinement's own changes, 194 -> 386
+    # nodes: +2.3 % in amplitude (31.151 -> 31.862 um) and 0.36 deg in tilt (20.056 -> 20.418)
+    assert abs(a.values["amplitude"] / L / 0.7788 - 1.0) < 0.023
+    assert abs(a.values["tilt_mean_deg"] - 20.056) < 0.36
