@@ -67,14 +67,17 @@ def main():
         dae, y = rec.dae, rec.y_cross
         X = dae.points(dae.unpack(y).X)
         g = gap(X, dae.s, dae.swimmer.filament_radius / dae.scales.length, dae.a)
-        return (f" edge_turn {math.degrees(max_edge_turn(dae, y)):.1f} deg self_gap/r "
+        fr = rec.frames
+        return (f" edge_turn {math.degrees(max_edge_turn(dae, y)):.1f} deg (from rest "
+                f"{math.degrees(fr.rest_turn(y)):.1f}) rebases {fr.rebases} anchor_rebases {fr.anchor_rebases} self_gap/r "
                 f"{g.self_gap / (dae.swimmer.filament_radius / dae.scales.length):.3g} end {X[-1].round(3).tolist()}")
 
     t = time.perf_counter()
     a = find_attractor(d.swimmer, nu, d, y, lam, deadline=time.perf_counter() + args.wall, levels=False,
                        rtol=args.rtol, on_cycle=on_cycle)
     m = a.mode
-    print(f"# {a.kind} ({time.perf_counter() - t:.1f} s): {a.message}")
+    print(f"# {a.kind} ({time.perf_counter() - t:.1f} s, {time.process_time():.1f} s CPU of the process, load "
+          f"{open('/proc/loadavg').read().split()[0]}): {a.message}")
     print(f"# growth measured {m.get('growth_measured')} 1/s over {m.get('growth_cycles')} cycles "
           f"(Re lambda {m['growth_rate']:.6g})")
 

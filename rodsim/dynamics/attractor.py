@@ -36,9 +36,11 @@ from .. import deadline as _deadline
 from ..status import ATTRACTORS, PERIODIC, SELF_CONTACT, UNSETTLED, message
 from ..steady.extrapolate import combine
 from ..steady.start import interpolate_state
+from ..steady.ida import MAX_EDGE_TURN
 from ..steady.newton import newton_steady
 from . import extrapolation as _x
 from . import returnmap as _rm
+from .frames import in_rest_gauge
 from .mode import start_state, unstable_mode
 from .trajectory import START_FRACTION, follow
 
@@ -317,7 +319,7 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
             msg += "; the values are the last cycle's, provisional"
         return Attractor(base.kind, msg, cycles=len(base.cycles), levels=tuple(recs), mode=mrec,
                          wall_time_s=time.perf_counter() - t0, self_contact=contact,
-                         y_steady=base.y_steady, values=prov, complete=False, provisional=bool(prov))
+                         y_steady=in_rest_gauge(base, base.y_steady), values=prov, complete=False, provisional=bool(prov))
     # the refined levels, each from the coarser orbit
     per_level = [(dae, base, vals0)]
     stars = [np.asarray(y_star, float)]
@@ -349,12 +351,19 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
             # interpolated orbit itself stopped IDA at its first sample, abf 6 per turn, 98 nodes, after the merge
             # of issue 24). Every level crosses the base level's section plane, so with two coarser levels the
             # deviation at the crossing is extrapolated to this one at the levels' order (LEVEL_ORDER)
-            dev = interpolate_state(prev_dae, prev_la.y_cross, d) - interpolate_state(prev_dae, prev_star, d)
+            # (the levels are interpolated in their rest gauges: a re-based search's crossing converted back)
+            yc = in_rest_gauge(prev_la, prev_la.y_cross)
+            if yc is None:
+                notes.append(f"level N = {N} not computed: the coarser orbit's edges turn past "
+                             f"{math.degrees(MAX_EDGE_TURN):.0f} deg from their rest tangents, where no twist angle "
+                             f"of the rest gauge interpolates it")
+                break
+            dev = interpolate_state(prev_dae, yc, d) - interpolate_state(prev_dae, prev_star, d)
             if len(per_level) >= 2 and START_PREDICTION:
                 d1, la1, star1 = per_level[-2][0], per_level[-2][1], stars[-2]
-                dev1 = interpolate_state(d1, la1.y_cross, d) - interpolate_state(d1, star1, d)
+                dev1 = interpolate_state(d1, in_rest_gauge(la1, la1.y_cross), d) - interpolate_state(d1, star1, d)
                 dev = dev + (dev - dev1) / 2.0**LEVEL_ORDER
-            y0 = level_start(prev_dae, prev_la.y_cross, prev_star, d, nr.y, dev)
+            y0 = level_start(prev_dae, yc, prev_star, d, nr.y, dev)
             scale = 1.0
             if len(per_level) == 1 and LANDAU_LEVEL_START:
                 y0, scale = landau_rescale(d, nr.y, y0, mode.lam)
@@ -376,7 +385,7 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
         lt = follow(dae, numerics, y_star, base.y_cross, sigma=mode.lam.real, period=base.last_cycle.period,
                     deadline=deadline, rtol=r_base / RTOL_REFINE, linear_start=False, keep_last=False,
                     on_cycle=on_cycle, plane=base.plane, multiplier_prior=mu_prior,
-                        multiplier_floor=mu_hopf)
+                    multiplier_floor=mu_hopf, start_ref=base.ref)
         vt = _level_values(dae, lt) if lt.kind == PERIODIC else None
         recs.append(_level_record(dae, lt, vt, f"base, rtol / {RTOL_REFINE:g}"))
         if vt is not None:
@@ -396,7 +405,7 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
         msg += "; " + "; ".join(notes)
     return Attractor(PERIODIC, msg, values=values, error_estimate=err, error_terms=terms, cycles=len(base.cycles),
                      levels=tuple(recs), mode=mrec, frames=frames, wall_time_s=time.perf_counter() - t0,
-                     complete=complete, y_cross=base.y_cross)
+                     complete=complete, y_cross=in_rest_gauge(base, base.y_cross))
 
 
 def hopf_multiplier(sigma: float, period: float) -> float:

@@ -40,6 +40,7 @@ from . import slowmode as _sm
 from .acceptance import APPROACH, CYCLE_TOL, LEAVE_START, TAIL_MULTIPLIER_MAX, TAIL_TOL, orbit_accepted
 from .acceptance import shape as _shape
 from .contact import ContactMonitor
+from .frames import Frames
 from .section import Observer, Section
 from .stepper import Stepper, StepperFailure, default_atol
 
@@ -139,6 +140,8 @@ class LevelAttractor:
     multiplier_floor: float = math.nan  # the Hopf normal form's exp(-2 Re lambda T): the tail's multiplier is never below
     refusals: int = 0  # agreeing cycle pairs refused because the motion was still in the linear regime
     refusal: str = ""  # why the last one was refused
+    frames: object = None  # the references of the search (:class:`~rodsim.dynamics.frames.Frames`): re-bases
+    ref: object = None  # the reference whose gauge the twist angles of ``y_cross``, ``cycles`` and ``y_steady`` are in
     tightenings: int = 0  # IDA's tolerance divided because the linear mode did not grow at Re lambda
     far_jumps: int = 0  # growth jumps at slow growth (of ``jumps``; SLOW_GROWTH), each followed until it settles
     slow_steps: int = 0  # extrapolations along the one slow real multiplier (:func:`~rodsim.dynamics.slowmode.slow_step`)
@@ -167,7 +170,7 @@ class LevelAttractor:
 def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadline: float, rtol: float,
            linear_start: bool = True, max_cycles: int = MAX_CYCLES, keep_last: bool = True,
            policy: str = "auto", on_cycle=None, plane=None, multiplier_prior: float = math.nan,
-           multiplier_floor: float = math.nan) -> LevelAttractor:
+           multiplier_floor: float = math.nan, start_ref=None) -> LevelAttractor:
     """:func:`_follow`, once more with the other Newton policy when IDA stops before the first cycle.
 
     ``auto`` starts with the stored Jacobian, so its retry takes the iterate's, and the other way round.
@@ -181,14 +184,14 @@ def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadl
     out = _follow(dae, numerics, y_star, y_start, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
                   linear_start=linear_start, max_cycles=max_cycles, keep_last=keep_last, policy=policy,
                   on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior,
-                  multiplier_floor=multiplier_floor)
+                  multiplier_floor=multiplier_floor, start_ref=start_ref)
     first = "stored" if policy == "auto" else policy
     other = "iterate" if first == "stored" else "stored"
     if out.ida_failed and not out.cycles and time.perf_counter() < deadline:
         again = _follow(dae, numerics, y_star, y_start, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
                         linear_start=linear_start, max_cycles=max_cycles, keep_last=keep_last, policy=other,
                         on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior,
-                  multiplier_floor=multiplier_floor)
+                        multiplier_floor=multiplier_floor, start_ref=start_ref)
         again.message += f" (retried with the {other} Jacobian: {out.message})"
         return again
     return out
@@ -197,7 +200,7 @@ def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadl
 def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadline: float, rtol: float,
             linear_start: bool = True, max_cycles: int = MAX_CYCLES, keep_last: bool = True,
             policy: str = "auto", on_cycle=None, plane=None, multiplier_prior: float = math.nan,
-           multiplier_floor: float = math.nan) -> LevelAttractor:
+            multiplier_floor: float = math.nan, start_ref=None) -> LevelAttractor:
     """The attractor reached from ``y_start`` on ``dae`` (see the module docstring).
 
     Parameters
@@ -220,6 +223,8 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
         cycle-to-cycle error use it until this level measures its own.
     multiplier_floor : the Hopf normal form's multiplier: the tail never takes a smaller one
         (:attr:`LevelAttractor.tail_factor`).
+    start_ref : the reference whose gauge ``y_start``'s twist angles are in (an earlier search's
+        :attr:`LevelAttractor.ref`); default ``dae.ref``. ``y_star`` is in ``dae.ref``'s.
     """
     t_wall = time.perf_counter()
     out = LevelAttractor(UNSETTLED, "", dae, np.array(y_star, float), multiplier_prior=float(multiplier_prior),
@@ -230,22 +235,36 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
     L = dae.scales.length
     monitor = ContactMonitor(dae.s, sw.filament_radius / L, dae.a)
     section = Section(keep_states=keep_last, min_period=0.25 * period)
+    frames = out.frames = Frames(dae, y_star, start_ref)
+    y_star = frames.y_star
     shape_star = _shape(dae, y_star)
     cnt = out.counters
     state = dict(policy="stored" if policy == "auto" else policy, phase="growth" if linear_start else "near", seq=[], sense=None,
                  last_r=None, last_cross=None, since_restart=0, sat=math.inf, amp=[], rate=[], agree=0, fit=[],
                  rtol=float(rtol), rtol0=float(rtol), changes=[],
-                 linear_start=bool(linear_start), amp0=None)
+                 linear_start=bool(linear_start), amp0=None, cur=None, atol=None)
 
-    def restart(t, y):
-        dev = max(float(np.max(np.abs(_shape(dae, y) - shape_star))), 1e-300)
-        r = state["rtol"]
-        st = Stepper(dae, numerics, r, default_atol(r, dev), dt, deadline, policy=policy, counters=cnt,
+    def restart(t, y, rebase=False):
+        # a re-base restarts IDA on the sample in hand with its atol, and the cycle being recorded goes on;
+        # any other restart is from a crossing-gauge state and opens a new cycle
+        if rebase:
+            frames.rebase(y)
+            atol = state["atol"]
+        else:
+            frames.start_from_anchor()
+            dev = max(float(np.max(np.abs(_shape(dae, y) - shape_star))), 1e-300)
+            atol = state["atol"] = default_atol(state["rtol"], dev)
+        st = Stepper(dae, numerics, state["rtol"], atol, dt, deadline, policy=policy, counters=cnt,
                      initial_policy=state["policy"] if policy == "auto" else None)
         s0 = st.start(t, y)
+        state["cur"] = s0
+        o = observer.observe(s0.t, s0.y, s0.yp)
+        if rebase:
+            if section.normal is not None:
+                section.prev = o
+            return st, o
         out.restarts += 1
         monitor.reset()
-        o = observer.observe(s0.t, s0.y, s0.yp)
         if section.normal is not None:
             section.prev = o
             section.open_cycle(o, observer.points_star)
@@ -259,6 +278,7 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
     except StepperFailure as e:
         out.ida_failed = e.kind == "solver_failed"
         out.message = f"IDA could not start: {e}"
+        frames.close()
         out.wall_time_s = time.perf_counter() - t_wall
         return out
     if plane is not None:
@@ -273,7 +293,9 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
     n_samples = 0
     try:
         while True:
-            s = stepper.advance()
+            if frames.needs_rebase(state["cur"].y):
+                stepper, obs = restart(state["cur"].t, state["cur"].y, rebase=True)
+            s = state["cur"] = stepper.advance()
             # an enclosing budget (rodsim.deadline) that ends before ``deadline`` stops the search too
             _deadline.check("following the attractor (IDA samples)")
             state["policy"] = stepper.newton_policy
@@ -293,7 +315,7 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
             dev = float(np.max(obs.deviation))
             # the motion dies out: back to the unstable (i.e. stable) steady state, or still elsewhere
             if dev < DECAY_FACTOR * float(np.max(first.deviation)):
-                out.kind, out.y_steady = STEADY, np.array(s.y)
+                out.kind, out.y_steady = STEADY, frames.to_anchor(np.array(s.y))
                 out.message = (f"the perturbation decayed by {dev / float(np.max(first.deviation)):.2g} at "
                                f"t = {s.t:.6g}: the steady state attracts")
                 break
@@ -301,7 +323,7 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
                 float(np.max(np.abs(s.y[dae.drag_pos_idx] - y_star[dae.drag_pos_idx]))), 1e-300) * period
             still_since = still_since + dt if rate < STILL_RATE else 0.0
             if still_since >= period:
-                out.kind, out.y_steady = STEADY, np.array(s.y)
+                out.kind, out.y_steady = STEADY, frames.to_anchor(np.array(s.y))
                 out.message = f"the shape stopped moving (rate {rate:.2g} per period) at t = {s.t:.6g}"
                 break
             if section.normal is None:
@@ -312,7 +334,7 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
                         section.define(obs, observer.end_star, sense)
                         state["sense"] = math.copysign(1.0, sense)
                         section.open_cycle(obs, observer.points_star)
-                        state["seq"] = [np.array(s.y)]
+                        state["seq"] = [frames.to_anchor(np.array(s.y))]
                         state["last_r"] = float(section.side @ (obs.end - section.centre))
                 continue
             cyc = section.add(obs, observer.points_star, observer)
@@ -321,6 +343,10 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
                     raise StepperFailure("deadline", "wall-clock budget reached")
                 continue
             cyc.after_restart = state["since_restart"] == 0
+            cyc.y_cross = frames.to_anchor(cyc.y_cross)
+            if frames.reanchor(cyc.y_cross, state["seq"]):
+                y_star = frames.y_star
+                shape_star = _shape(dae, y_star)
             if out.cycles:
                 out.cycles[-1].states = []  # the states of the last cycle only are kept (the export's period)
             out.cycles.append(cyc)
@@ -331,7 +357,8 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
             r0, r1 = state["last_r"], cyc.radius
             state["last_r"] = r1
             g = math.log(r1 / r0) / cyc.period if (r0 and r1 and r0 > 0 and r1 > 0) else math.nan
-            action = _after_cycle(out, state, cyc, g, sigma, dae, y_star, shape_star)
+            with frames.in_anchor():
+                action = _after_cycle(out, state, cyc, g, sigma, dae, y_star, shape_star)
             if on_cycle is not None:
                 on_cycle(cyc, g, out)
             if isinstance(action, str) and action == "done":
@@ -350,6 +377,11 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
         else:
             out.ida_failed = e.kind == "solver_failed"
             out.message = f"IDA stopped after {len(out.cycles)} cycles: {e} ({_progress(out)})"
+    except BaseException:
+        frames.close()  # the caller's DAE keeps its rest reference whatever ends the search
+        raise
+    out.ref = frames.anchor
+    frames.close()
     out.t_end = float(stepper.t)
     out.closest_contact = monitor.closest
     out.newton_policy = state["policy"]

@@ -1,0 +1,135 @@
+"""The rod's reference frames along an attractor search: re-based where edges turn far, crossing states in one gauge.
+
+The discrete rod's reference directors are parallel transports from reference tangents
+(:mod:`rodsim.rod.gauge`), singular where an edge points backwards. A shape fixed in the lab turns once
+per cycle in the body frame, so an edge at elevation ``e`` turns by up to ``180 - 2 e`` deg within
+one cycle from *any* fixed reference (the held rotating helix's folded orbit: past 170 deg from the
+rest tangents). :class:`Frames` therefore keeps two references on the DAE's behalf:
+
+* the *integration* reference (``dae.ref``): after every sample whose largest edge turn from it exceeds
+  :data:`REBASE_TURN` it is re-based on that sample (:func:`rodsim.rod.gauge.rebase`) and IDA restarted
+  there; the twist angles are unchanged by the re-base (the same material frame, energy and forces), so
+  the cycle being recorded goes on;
+* the *crossing* gauge (:attr:`Frames.anchor`): every crossing state, and the unstable steady state
+  the deviations are measured from, are expressed in it (:func:`rodsim.rod.gauge.convert_twist`), so the
+  cycle acceptance, the extrapolations and the jumps compare and combine states of one gauge. It is
+  re-based on a crossing state (and the states in hand converted) once that crossing's turn from it
+  exceeds :data:`REBASE_TURN`; near an orbit the crossings stay close, so it stays fixed.
+
+A run whose edges never turn past :data:`REBASE_TURN` from the rest tangents never re-bases: both
+references are the rest one and every conversion is the identity (the same path, bit for bit).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..rod import gauge as _g
+
+__all__ = ["Frames", "REBASE_TURN", "in_rest_gauge"]
+
+#: an edge turned further than this from its reference tangent re-bases the reference (the transport's
+#: ``1 / (1 + tbar . t)`` is 2 there, 66 at the 170 deg the frames are refused at; the reference director's
+#: spin per turn, which the twist drag's rate leaves out, ``tan(turn / 2)``, is 1.7). Above the held rotating
+#: helix's unstable steady state (86 deg from rest at 1.5 P_c), so its linear regime is integrated in the gauge
+#: its stability check used; measured there: see docs/attractor.md 2.7
+REBASE_TURN = math.radians(120.0)
+
+
+class Frames:
+    """The integration reference and the crossing gauge of one :func:`~rodsim.dynamics.trajectory.follow`.
+
+    ``dae.ref`` is the integration reference while a search runs; :meth:`close` puts the rest one back.
+    """
+
+    def __init__(self, dae, y_star, start_ref=None):
+        self.dae = dae
+        self.rest = dae.ref
+        self.anchor = dae.ref if start_ref is None else start_ref
+        self.y_star_rest = np.array(y_star, float)
+        self.y_star = _g.convert_twist(dae, self.y_star_rest, self.rest, self.anchor)
+        self.rebases = 0  # of the integration reference (each an IDA restart)
+        self.anchor_rebases = 0
+
+    def X(self, y):
+        return self.dae.unpack(y).X
+
+    def turn(self, y, ref=None) -> float:
+        """The largest edge turn of ``y`` from ``ref``'s tangents (default the integration reference)."""
+        return _g.edge_turn(self.dae.ref if ref is None else ref, self.X(y))
+
+    def rest_turn(self, y) -> float:
+        """The largest edge turn of ``y`` from the rest tangents."""
+        return _g.edge_turn(self.rest, self.X(y))
+
+    def needs_rebase(self, y) -> bool:
+        return self.turn(y) > REBASE_TURN
+
+    def rebase(self, y) -> None:
+        """Re-base the integration reference on the sample ``y`` (its twist angles stay valid)."""
+        self.dae.ref = _g.rebase(self.dae.ref, self.X(y))
+        self.rebases += 1
+
+    def to_anchor(self, y):
+        """A state of the integration reference's gauge in the crossing gauge."""
+        return _g.convert_twist(self.dae, y, self.dae.ref, self.anchor)
+
+    def from_anchor(self, y):
+        """A state of the crossing gauge in the integration reference's gauge."""
+        return _g.convert_twist(self.dae, y, self.anchor, self.dae.ref)
+
+    def start_from_anchor(self):
+        """A restart from a crossing-gauge state: integrate in the crossing gauge."""
+        self.dae.ref = self.anchor
+
+    def reanchor(self, y_cross, states: list) -> bool:
+        """Re-base the crossing gauge on ``y_cross`` (a crossing-gauge state) when it turned past
+        :data:`REBASE_TURN` from it; ``states`` (crossing-gauge states in hand) are converted in place, the
+        unstable steady state too. Returns whether it did."""
+        if _g.edge_turn(self.anchor, self.X(y_cross)) <= REBASE_TURN:
+            return False
+        new = _g.rebase(self.anchor, self.X(y_cross))
+        for k, y in enumerate(states):
+            states[k] = _g.convert_twist(self.dae, y, self.anchor, new)
+        self.y_star = _g.convert_twist(self.dae, self.y_star_rest, self.rest, new)
+        self.anchor = new
+        self.anchor_rebases += 1
+        return True
+
+    def in_anchor(self):
+        """A context in which ``dae.ref`` is the crossing gauge's (the bookkeeping after a cycle)."""
+        return _Using(self.dae, self.anchor)
+
+    def close(self) -> None:
+        """Put the rest reference back on the DAE (the states handed back are in :attr:`anchor`'s gauge)."""
+        self.dae.ref = self.rest
+
+
+class _Using:
+    def __init__(self, dae, ref):
+        self.dae, self.ref = dae, ref
+
+    def __enter__(self):
+        self.saved = self.dae.ref
+        self.dae.ref = self.ref
+
+    def __exit__(self, *exc):
+        self.dae.ref = self.saved
+        return False
+
+
+def in_rest_gauge(la, y):
+    """``y``, a state that the search ``la`` (:class:`~rodsim.dynamics.trajectory.LevelAttractor`) handed back in
+    its gauge (:attr:`~rodsim.dynamics.trajectory.LevelAttractor.ref`), in its DAE's rest gauge: what another
+    DAE (a finer level, the next drive) interpolates. ``None`` when an edge of ``y`` turned past
+    :data:`rodsim.steady.ida.MAX_EDGE_TURN` from its rest tangent (no rest-gauge twist there)."""
+    from ..steady.ida import MAX_EDGE_TURN
+
+    fr = getattr(la, "frames", None)
+    if y is None or fr is None or la.ref is None or la.ref is fr.rest:
+        return y
+    if fr.rest_turn(y) > MAX_EDGE_TURN:
+        return None
+    return _g.convert_twist(fr.dae, y, la.ref, fr.rest)
