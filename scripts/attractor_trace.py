@@ -69,7 +69,8 @@ def main():
         g = gap(X, dae.s, dae.swimmer.filament_radius / dae.scales.length, dae.a)
         fr = rec.frames
         return (f" edge_turn {math.degrees(max_edge_turn(dae, y)):.1f} deg (from rest "
-                f"{math.degrees(fr.rest_turn(y)):.1f}) rebases {fr.rebases} anchor_rebases {fr.anchor_rebases} self_gap/r "
+                f"{math.degrees(fr.rest_turn(y)):.1f}, at re-bases up to {math.degrees(fr.rest_turn_max):.1f}) rebases "
+                f"{fr.rebases} anchor_rebases {fr.anchor_rebases} self_gap/r "
                 f"{g.self_gap / (dae.swimmer.filament_radius / dae.scales.length):.3g} end {X[-1].round(3).tolist()}")
 
     t = time.perf_counter()

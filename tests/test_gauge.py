@@ -52,8 +52,9 @@ def test_rebase_moves_the_reference_tangents_and_keeps_the_material_constants():
         assert getattr(new, k) is getattr(ref, k)
     assert np.max(np.abs(np.linalg.norm(new.ubar, axis=1) - 1)) < 1e-15
     assert np.max(np.abs(np.sum(new.ubar * new.tbar, axis=1))) < 1e-15
-    # at X the offset between the two gauges is zero (the same reference directors)
-    assert np.max(np.abs(G.twist_offset(ref, new, X))) < 1e-13
+    # the new directors are space-parallel along X: no reference twist there (the rest helix's is zero too)
+    assert np.max(np.abs(G.reference_twist(new, X))) < 1e-13
+    assert np.max(np.abs(G.reference_twist(ref, ref.x))) < 1e-13
 
 
 @pytest.mark.parametrize("where", ["at the re-base", "away from it"])
@@ -63,7 +64,7 @@ def test_energy_is_the_same_function_of_the_material_configuration(where):
     new = G.rebase(ref, ref.x + dX)
     if where == "away from it":
         dX, th = _moved(ref, dX, th)
-    th_new = th + G.twist_offset(ref, new, ref.x + dX)
+    th_new = G.convert_angles(th, ref.x + dX, ref, new)
     e0, e1 = E.energy(ref, dX, th), E.energy(new, dX, th_new)
     # round-off of a sum of ~30 stencil energies (measured ~1e-15 relative)
     assert abs(e1 - e0) <= 1e-12 * abs(e0)
@@ -78,7 +79,7 @@ def test_forces_agree_up_to_the_twist_balance_at_the_re_base():
     dX, th = _folded(ref)
     N = ref.n_nodes
     new = G.rebase(ref, ref.x + dX)
-    g0, g1 = E.gradient(ref, dX, th), E.gradient(new, dX, th)
+    g0, g1 = E.gradient(ref, dX, th), E.gradient(new, dX, G.convert_angles(th, ref.x + dX, ref, new))
     scale = np.max(np.abs(g0))
     gth = g0[3 * N:]
     assert np.max(np.abs(g1[3 * N:] - gth)) < 1e-12 * scale
@@ -98,8 +99,9 @@ def test_hessian_is_the_chain_rule_of_the_old_gauges():
 
     def e_new_via_old(z):
         d, t = z[:3 * N].reshape(N, 3), z[3 * N:]
-        return E.energy(ref, d, t - G.twist_offset(ref, new, ref.x + d))
+        return E.energy(ref, d, G.convert_angles(t, ref.x + d, new, ref))
 
+    th = G.convert_angles(th, ref.x + dX, ref, new)
     z0 = np.concatenate([dX.ravel(), th])
     _, r, c, v = E.hessian_triplets(new, dX, th)
     H = np.zeros((len(z0), len(z0)))
@@ -129,3 +131,41 @@ def test_twist_conversion_round_trip_and_composition():
     # rest -> a -> b equals rest -> b (each edge's angles about the same tangent add)
     d = G.twist_offset(ref, a, Y) + ab - G.twist_offset(ref, b, Y)
     assert np.max(np.abs(np.angle(np.exp(1j * d)))) < 1e-13
+
+
+def test_a_states_twist_conversion_round_trips_and_keeps_the_energy_for_references_of_any_history():
+    import rodsim
+    from rodsim.params import Numerics
+    from rodsim.swimmer import SwimmerDAE
+
+    d = SwimmerDAE(rodsim.preset("abf"), Numerics(nodes=34, extrapolate=False))
+    y = d.initial_state()
+    X = d.unpack(y).X
+    # a configuration turned far from the rest tangents: the clamp's two nodes fixed, the rest bent about e_x
+    Y = X.copy()
+    for i in range(2, len(X)):
+        a = np.radians(160) * (i - 1) / (len(X) - 2)
+        c, s = np.cos(a), np.sin(a)
+        Y[i] = Y[i - 1] + np.array([[1, 0, 0], [0, c, -s], [0, s, c]]) @ (X[i] - X[i - 1])
+    th = 0.2 * np.sin(np.arange(len(X) - 1))
+    th[0] = 0.0
+    y = d.pack(Y, th, 0.0, 0.0)
+    new = G.rebase(d.ref, Y)
+    assert np.array_equal(G.convert_twist(d, y, d.ref, d.ref), y)
+    z = G.convert_twist(d, y, d.ref, new)
+    st0, st1 = d.unpack(y), d.unpack(z)
+    assert abs(E.energy(new, st1.dX, st1.th) - E.energy(d.ref, st0.dX, st0.th)) <= 1e-12 * E.energy(d.ref, st0.dX, st0.th)
+    Z = Y.copy()
+    Z[2:] += 0.02 * np.sin(np.arange(3 * (len(X) - 2))).reshape(-1, 3)
+    w = d.pack(Z, th, 0.0, 0.0)
+    back = G.convert_twist(d, G.convert_twist(d, w, d.ref, new), new, d.ref)
+    assert np.max(np.abs(back - w)) * d.eps < 1e-13
+    # references re-based along different paths: offsets of any size, and the energy (which reads every
+    # stencil's twist as a number, not modulo 2 pi) still the same to round-off
+    c = G.rebase(G.rebase(new, Z), Y)
+    u = G.convert_twist(d, w, d.ref, c)
+    st0, st1 = d.unpack(w), d.unpack(u)
+    e0, e1 = E.energy(d.ref, st0.dX, st0.th), E.energy(c, st1.dX, st1.th)
+    assert abs(e1 - e0) <= 1e-12 * abs(e0)
+    off = np.angle(np.exp(1j * (st1.th - st0.th - G.twist_offset(d.ref, c, st0.X))))
+    assert np.max(np.abs(off)) < 1e-12

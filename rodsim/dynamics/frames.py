@@ -52,6 +52,7 @@ class Frames:
         self.y_star = _g.convert_twist(dae, self.y_star_rest, self.rest, self.anchor)
         self.rebases = 0  # of the integration reference (each an IDA restart)
         self.anchor_rebases = 0
+        self.rest_turn_max = 0.0  # the largest edge turn from the rest tangents at a re-base (rad)
 
     def X(self, y):
         return self.dae.unpack(y).X
@@ -67,22 +68,39 @@ class Frames:
     def needs_rebase(self, y) -> bool:
         return self.turn(y) > REBASE_TURN
 
-    def rebase(self, y) -> None:
-        """Re-base the integration reference on the sample ``y`` (its twist angles stay valid)."""
-        self.dae.ref = _g.rebase(self.dae.ref, self.X(y))
+    def rebase(self, y):
+        """Re-base the integration reference on the sample ``y``; returns ``y`` in the new gauge (its angles
+        again to round-off, except where a stencil's reference twist sat at ``pi`` and round-off moved it to
+        the other branch: :func:`rodsim.rod.gauge.convert_twist` keeps the twists)."""
+        old = self.dae.ref
+        X = self.X(y)
+        self.dae.ref = _g.rebase(old, X)
         self.rebases += 1
+        self.rest_turn_max = max(self.rest_turn_max, _g.edge_turn(self.rest, X))
+        return _g.convert_twist(self.dae, y, old, self.dae.ref)
+
+    @property
+    def active(self) -> bool:
+        """Re-bases have begun: from then on every cycle starts from the crossing gauge re-based on its start."""
+        return self.rebases > 0
 
     def to_anchor(self, y):
         """A state of the integration reference's gauge in the crossing gauge."""
         return _g.convert_twist(self.dae, y, self.dae.ref, self.anchor)
 
-    def from_anchor(self, y):
-        """A state of the crossing gauge in the integration reference's gauge."""
-        return _g.convert_twist(self.dae, y, self.anchor, self.dae.ref)
-
-    def start_from_anchor(self):
-        """A restart from a crossing-gauge state: integrate in the crossing gauge."""
+    def start(self, y):
+        """The integration reference for a (re)start from the crossing-gauge state ``y``: the crossing gauge,
+        re-based on ``y`` once re-bases have begun (:attr:`active`). So each cycle's re-bases are a function
+        of its start, the return map ``y -> G(y)`` a function of ``y`` alone, and its fixed point an orbit
+        (with the reference carried on, the re-bases fell 2.5 to a cycle and the periods of successive cycles
+        repeated every 3rd, 6.283057, 6.283205, 6.283339 at 0.73 L: the twist drag's rate leaves the
+        reference director's spin out, :mod:`rodsim.rod.gauge`)."""
+        if self.active:
+            self.dae.ref = _g.rebase(self.anchor, self.X(y))
+            self.rebases += 1
+            return _g.convert_twist(self.dae, y, self.anchor, self.dae.ref)
         self.dae.ref = self.anchor
+        return y
 
     def reanchor(self, y_cross, states: list) -> bool:
         """Re-base the crossing gauge on ``y_cross`` (a crossing-gauge state) when it turned past

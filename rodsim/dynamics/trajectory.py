@@ -26,6 +26,7 @@ cycles of plain integration, so the accepted orbit is IDA's own.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -245,13 +246,14 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
                  linear_start=bool(linear_start), amp0=None, cur=None, atol=None)
 
     def restart(t, y, rebase=False):
-        # a re-base restarts IDA on the sample in hand with its atol, and the cycle being recorded goes on;
-        # any other restart is from a crossing-gauge state and opens a new cycle
+        # a re-base restarts IDA on the sample in hand with its atol, and the cycle being recorded goes on (once
+        # re-bases have begun, on every sample: Frames); any other restart is from a crossing-gauge state and
+        # opens a new cycle
         if rebase:
-            frames.rebase(y)
+            y = frames.rebase(y)
             atol = state["atol"]
         else:
-            frames.start_from_anchor()
+            y = frames.start(y)
             dev = max(float(np.max(np.abs(_shape(dae, y) - shape_star))), 1e-300)
             atol = state["atol"] = default_atol(state["rtol"], dev)
         st = Stepper(dae, numerics, state["rtol"], atol, dt, deadline, policy=policy, counters=cnt,
@@ -260,8 +262,11 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
         state["cur"] = s0
         o = observer.observe(s0.t, s0.y, s0.yp)
         if rebase:
-            if section.normal is not None:
-                section.prev = o
+            if section.normal is not None and section.prev is not None:
+                # the sample's own observation (IDA's rates: the restart's algebraic rates are difference
+                # quotients, and a crossing or maximum interpolated on them was off: measured, free-end maxima of
+                # 1.4 L on abf at P = 20 against 0.87 L) with its state in the new gauge
+                section.prev = dataclasses.replace(section.prev, y=np.array(s0.y))
             return st, o
         out.restarts += 1
         monitor.reset()
@@ -293,7 +298,7 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
     n_samples = 0
     try:
         while True:
-            if frames.needs_rebase(state["cur"].y):
+            if frames.active or frames.needs_rebase(state["cur"].y):
                 stepper, obs = restart(state["cur"].t, state["cur"].y, rebase=True)
             s = state["cur"] = stepper.advance()
             # an enclosing budget (rodsim.deadline) that ends before ``deadline`` stops the search too
