@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import rodsim
+from rodsim.dynamics.attractor import _steady_scale
 from rodsim.dynamics.mode import start_state, unstable_mode
 from rodsim.dynamics.trajectory import START_FRACTION, follow
-from rodsim.dynamics.attractor import _steady_scale
 from rodsim.params import Numerics
 from rodsim.steady import newton_steady
 from rodsim.steady import stability as S

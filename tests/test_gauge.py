@@ -8,7 +8,7 @@ from rodsim.rod import energy as E
 from rodsim.rod import gauge as G
 
 
-def _rod(N=30, alpha=np.radians(40), turns=3):
+def _rod(N=30, alpha=0.6981317007977318, turns=3):  # 40 deg
     Lam = 1.0 / turns
     R0 = Lam * np.sin(alpha) / (2 * np.pi)
     s = np.linspace(0.0, 1.0, N)
@@ -17,7 +17,7 @@ def _rod(N=30, alpha=np.radians(40), turns=3):
     return E.make_reference(x, d1[0], EI=1.0, GJ=0.8, EA=50.0)
 
 
-def _folded(ref, angle=np.radians(175), seed=0):
+def _folded(ref, angle=3.0543261909900767, seed=0):  # 175 deg
     """A configuration whose far edges are turned by up to ``angle`` from their rest tangents (a bend about
     e_x growing along the rod), with small random displacements and twists on top."""
     rng = np.random.default_rng(seed)
@@ -43,7 +43,7 @@ def _moved(ref, dX, th, amp=5e-3, seed=1):
 
 def test_rebase_moves_the_reference_tangents_and_keeps_the_material_constants():
     ref = _rod()
-    dX, th = _folded(ref)
+    dX, _ = _folded(ref)
     X = ref.x + dX
     new = G.rebase(ref, X)
     assert G.edge_turn(ref, X) > np.radians(150)

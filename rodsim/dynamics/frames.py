@@ -28,7 +28,7 @@ import numpy as np
 
 from ..rod import gauge as _g
 
-__all__ = ["Frames", "REBASE_TURN", "in_rest_gauge"]
+__all__ = ["REBASE_TURN", "Frames", "in_rest_gauge"]
 
 #: an edge turned further than this from its reference tangent re-bases the reference (the transport's
 #: ``1 / (1 + tbar . t)`` is 2 there, 66 at the 170 deg the frames are refused at; the reference director's

@@ -26,7 +26,7 @@ import numpy as np
 from ..helix import cross3, dot3, transport
 from .reference import RodReference
 
-__all__ = ["edge_tangents", "edge_turn", "rebase", "twist_offset", "reference_twist", "convert_angles", "convert_twist"]
+__all__ = ["convert_angles", "convert_twist", "edge_tangents", "edge_turn", "rebase", "reference_twist", "twist_offset"]
 
 
 def edge_tangents(X: np.ndarray) -> np.ndarray:
