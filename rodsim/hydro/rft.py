@@ -17,8 +17,11 @@ per edge ``j``:
 * viscous torque about the tangent ``N_j = -zeta_r |e_j| (Omega . t_j +
   thetadot_j) t_j``. ``thetadot_j`` is the spin of the material frame
   relative to the edge's reference director; the director's own spin under
-  shape change is left out, which alters the transient only (it vanishes in
-  the steady state, where all rates are zero).
+  shape change is left out. It vanishes in the steady state (all rates zero),
+  and for frames transported in time (the re-based frames of an attractor
+  search, docs/attractor.md 2.8); on a whirling orbit in frames referred to
+  the rest tangents it does not: measured, abf at P = 20 (34 nodes), the
+  period 2.2e-3 shorter than with re-based frames.
 
 The filament's totals are the force ``sum F_i`` and the torque about the body
 origin ``sum x_i x F_i + sum N_j t_j``.
