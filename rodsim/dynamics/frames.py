@@ -28,7 +28,7 @@ import numpy as np
 
 from ..rod import gauge as _g
 
-__all__ = ["REBASE_TURN", "Frames", "in_rest_gauge"]
+__all__ = ["MREF_LIMIT", "REBASE_TURN", "Frames", "in_rest_gauge"]
 
 #: an edge turned further than this from its reference tangent re-bases the reference (the transport's
 #: ``1 / (1 + tbar . t)`` is 2 there, 66 at the 170 deg the frames are refused at; the reference director's
@@ -36,6 +36,11 @@ __all__ = ["REBASE_TURN", "Frames", "in_rest_gauge"]
 #: helix's unstable steady state (86 deg from rest at 1.5 P_c), so its linear regime is integrated in the gauge
 #: its stability check used; measured there: see docs/attractor.md 2.7
 REBASE_TURN = math.radians(120.0)
+
+#: a stencil's reference twist beyond this (rad) in frames carried by transport re-bases the reference
+#: space-parallel (an IDA restart): ``m_ref``'s ``atan2`` has its branch cut at ``pi``; a lab-fixed shape's edges
+#: sweep cones in the body frame, and transport in time turns their directors by the cones' solid angles per cycle
+MREF_LIMIT = math.radians(90.0)
 
 
 class Frames:
@@ -53,6 +58,7 @@ class Frames:
         self.rebases = 0  # of the integration reference (each an IDA restart)
         self.anchor_rebases = 0
         self.rest_turn_max = 0.0  # the largest edge turn from the rest tangents at a re-base (rad)
+        self.carried = 0  # re-bases with transported directors (no restart)
 
     def X(self, y):
         return self.dae.unpack(y).X
@@ -84,6 +90,19 @@ class Frames:
         """Re-bases have begun: from then on every cycle starts from the crossing gauge re-based on its start."""
         return self.rebases > 0
 
+    def carry(self, y) -> bool:
+        """Once :attr:`active`: re-base the integration reference on the sample ``y`` with its directors
+        transported (the angles and the DAE's residual unchanged, IDA goes on), unless a stencil's reference
+        twist has drifted past :data:`MREF_LIMIT` (the holonomy of transport in time), which needs a
+        space-parallel re-base and a restart: then ``False``."""
+        X = self.X(y)
+        if np.max(np.abs(_g.reference_twist(self.dae.ref, X))) > MREF_LIMIT:
+            return False
+        self.dae.ref = _g.rebase(self.dae.ref, X, bishop=False)
+        self.carried += 1
+        self.rest_turn_max = max(self.rest_turn_max, _g.edge_turn(self.rest, X))
+        return True
+
     def to_anchor(self, y):
         """A state of the integration reference's gauge in the crossing gauge."""
         return _g.convert_twist(self.dae, y, self.dae.ref, self.anchor)
@@ -102,19 +121,20 @@ class Frames:
         self.dae.ref = self.anchor
         return y
 
-    def reanchor(self, y_cross, states: list) -> bool:
+    def reanchor(self, y_cross, states: list):
         """Re-base the crossing gauge on ``y_cross`` (a crossing-gauge state) when it turned past
         :data:`REBASE_TURN` from it; ``states`` (crossing-gauge states in hand) are converted in place, the
-        unstable steady state too. Returns whether it did."""
+        unstable steady state too. Returns ``y_cross`` in the (new) crossing gauge, or ``None`` when it stayed."""
         if _g.edge_turn(self.anchor, self.X(y_cross)) <= REBASE_TURN:
-            return False
+            return None
         new = _g.rebase(self.anchor, self.X(y_cross))
         for k, y in enumerate(states):
             states[k] = _g.convert_twist(self.dae, y, self.anchor, new)
+        y_cross = _g.convert_twist(self.dae, y_cross, self.anchor, new)
         self.y_star = _g.convert_twist(self.dae, self.y_star_rest, self.rest, new)
         self.anchor = new
         self.anchor_rebases += 1
-        return True
+        return y_cross
 
     def in_anchor(self):
         """A context in which ``dae.ref`` is the crossing gauge's (the bookkeeping after a cycle)."""

@@ -298,8 +298,9 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
     n_samples = 0
     try:
         while True:
-            if frames.active or frames.needs_rebase(state["cur"].y):
-                stepper, obs = restart(state["cur"].t, state["cur"].y, rebase=True)
+            cur = state["cur"]
+            if (frames.active and not frames.carry(cur.y)) or (not frames.active and frames.needs_rebase(cur.y)):
+                stepper, obs = restart(cur.t, cur.y, rebase=True)
             s = state["cur"] = stepper.advance()
             # an enclosing budget (rodsim.deadline) that ends before ``deadline`` stops the search too
             _deadline.check("following the attractor (IDA samples)")
@@ -349,7 +350,9 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
                 continue
             cyc.after_restart = state["since_restart"] == 0
             cyc.y_cross = frames.to_anchor(cyc.y_cross)
-            if frames.reanchor(cyc.y_cross, state["seq"]):
+            moved = frames.reanchor(cyc.y_cross, state["seq"])
+            if moved is not None:
+                cyc.y_cross = moved
                 y_star = frames.y_star
                 shape_star = _shape(dae, y_star)
             if out.cycles:

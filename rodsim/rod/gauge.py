@@ -46,7 +46,7 @@ def _directors(ref: RodReference, t: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(transport(ref.tbar.T, t.T, ref.ubar.T).T)
 
 
-def rebase(ref: RodReference, X: np.ndarray) -> RodReference:
+def rebase(ref: RodReference, X: np.ndarray, bishop: bool = True) -> RodReference:
     """``ref`` with its reference tangents and directors moved to those of the configuration ``X`` (N, 3).
 
     The new tangents are ``X``'s; the new directors are space-parallel along ``X`` (Bishop), from the first
@@ -57,12 +57,16 @@ def rebase(ref: RodReference, X: np.ndarray) -> RodReference:
     re-bases, where ``m_ref``'s ``atan2`` has its branch cut and the Hessian was not finite.) The natural
     strains, nodes and lengths are kept; the compiled kernels' arguments (:attr:`RodReference.kernel_args`)
     are formed afresh for the new instance. Angles are taken to the new gauge by :func:`convert_twist`.
+
+    ``bishop=False``: each edge's director is the old reference's transported to its new tangent, so the
+    angles are unchanged at ``X`` (no conversion) and so is the residual of the DAE there (re-based at every
+    sample, the frames are then transported in time; their ``m_ref`` drifts by each edge's holonomy).
     """
     t = np.ascontiguousarray(edge_tangents(X))
-    u = np.empty_like(t)
-    u[0] = _directors(ref, t)[0]
-    for j in range(1, len(t)):
-        u[j] = transport(t[j - 1], t[j], u[j - 1])
+    u = _directors(ref, t)
+    if bishop:
+        for j in range(1, len(t)):
+            u[j] = transport(t[j - 1], t[j], u[j - 1])
     # renormalised against the transports' round-off, so repeated re-bases do not drift off unit length
     u -= np.sum(u * t, axis=1)[:, None] * t
     u /= np.linalg.norm(u, axis=1)[:, None]
