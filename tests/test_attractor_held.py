@@ -21,6 +21,7 @@ from rodsim.dynamics.attractor import _steady_scale
 from rodsim.dynamics.mode import start_state, unstable_mode
 from rodsim.dynamics.trajectory import JUMP_CEILING, START_FRACTION, follow
 from rodsim.params import Numerics
+from rodsim.rod.gauge import convert_twist, rebase
 from rodsim.status import PERIODIC
 from rodsim.steady import newton_steady
 from rodsim.steady import stability as S
@@ -77,7 +78,15 @@ def test_the_held_helix_is_jumped_far_beyond_the_ceiling_while_its_growth_stays_
     # measured 0.71 L at cycle 45 (0.39 L at cycle 32 before the last jump): beyond 6x the ceiling
     assert la.cycles[-1].amplitude > 6 * JUMP_CEILING
     # the growth read on the cycle each jump was made from (a settled one): near linear to 0.2 L (measured 0.98,
-    # 0.96, 0.94 of Re lambda at 0.05, 0.10, 0.20 L), slowed at 0.39 L (measured 0.82): the Landau law
+    # 0.96, 0.94 of Re lambda at 0.05, 0.10, 0.20 L), slowed at 0.39 L: the Landau law. There the edges have turned
+    # past 120 deg and the frames re-base on every sample (docs/attractor.md 2.8): the DAE then leaves out no
+    # reference spin, and its linear rate is that of frames re-based at the steady state (measured 15.40 against
+    # 13.36 1/s in the rest gauge), against which the growth at 0.39 L reads 0.81 (0.936 of the rest gauge's Re
+    # lambda; 0.82 in the rest gauge itself before the re-based frames)
+    rest = d.ref
+    d.ref = rebase(rest, d.unpack(y_star).X)
+    sigma_tp = S.assess(d, convert_twist(d, y_star, rest, d.ref)).growth_rate / d.scales.rate
+    d.ref = rest
     before = {}
     for (a0, g0, j0), (_, _, j1) in itertools.pairwise(seen):
         if j1 > j0:
@@ -85,4 +94,4 @@ def test_the_held_helix_is_jumped_far_beyond_the_ceiling_while_its_growth_stays_
     far = {a: r for a, r in before.items() if a >= JUMP_CEILING}
     assert far, before
     assert all(r > 0.9 for a, r in far.items() if a <= 0.25), far
-    assert any(0.6 < r < 0.9 for a, r in far.items() if a > 0.3), far
+    assert any(0.6 < r * sigma / sigma_tp < 0.9 for a, r in far.items() if a > 0.3), (far, sigma_tp / sigma)
