@@ -6,10 +6,13 @@ per cycle in the body frame, so an edge at elevation ``e`` turns by up to ``180 
 one cycle from *any* fixed reference (the held rotating helix's folded orbit: past 170 deg from the
 rest tangents). :class:`Frames` therefore keeps two references on the DAE's behalf:
 
-* the *integration* reference (``dae.ref``): after every sample whose largest edge turn from it exceeds
-  :data:`REBASE_TURN` it is re-based on that sample (:func:`rodsim.rod.gauge.rebase`) and IDA restarted
-  there; the twist angles are unchanged by the re-base (the same material frame, energy and forces), so
-  the cycle being recorded goes on;
+* the *integration* reference (``dae.ref``): once a sample's largest edge turn from it exceeds
+  :data:`REBASE_TURN` it is re-based on that sample, space-parallel (:func:`rodsim.rod.gauge.rebase`), and
+  IDA restarted there with the cycle being recorded going on; from then on (:attr:`Frames.active`) every
+  sample re-bases it with the directors transported (:meth:`Frames.carry`: the angles and the residual
+  unchanged, no restart), so the frames are transported in time and the twist drag's omitted reference
+  spin (:mod:`rodsim.hydro.rft`) is zero to first order in the sample spacing; a space-parallel re-base
+  with a restart again whenever a reference twist drifts past :data:`MREF_LIMIT`;
 * the *crossing* gauge (:attr:`Frames.anchor`): every crossing state, and the unstable steady state
   the deviations are measured from, are expressed in it (:func:`rodsim.rod.gauge.convert_twist`), so the
   cycle acceptance, the extrapolations and the jumps compare and combine states of one gauge. It is
