@@ -53,7 +53,9 @@ def test_an_edge_is_taken_past_170_deg_from_its_rest_tangent_and_the_run_goes_on
     # the run is not stopped by the rod's frames nor by IDA: it spends its cycles (an orbit still converging)
     assert not la.ida_failed and "frames hold below" not in la.message, la.message
     assert len(la.cycles) == 30, la.message
-    assert la.frames.rebases > 100 and la.ref is not rest and d.ref is rest  # the DAE keeps its rest reference
+    # the count depends on the growth jumps' schedule (measured: over 100 on i21i, 51 with i21j's Landau rule, which
+    # waits after a jump): the frames re-based, and the DAE keeps its rest reference
+    assert la.frames.rebases > 0 and la.ref is not rest and d.ref is rest
     # the crossing states are in one gauge (la.ref): converted to the rest gauge where defined, the same energy
     y = la.y_cross
     st = d.unpack(y)
