@@ -168,7 +168,7 @@ def in_rest_gauge(la, y):
     :data:`rodsim.steady.ida.MAX_EDGE_TURN` from its rest tangent (no rest-gauge twist there)."""
     from ..steady.ida import MAX_EDGE_TURN
 
-    fr = getattr(la, "frames", None)
+    fr = la.frames
     if y is None or fr is None or la.ref is None or la.ref is fr.rest:
         return y
     if fr.rest_turn(y) > MAX_EDGE_TURN:
