@@ -87,9 +87,10 @@ def stencil_maps(dae):
     nrate = np.array([False] * 9 + [True] * 3 + [False] * 6)
     j = np.arange(N - 1)
     ke = np.broadcast_to(dae.kin_cols[3:], (N - 1, 3))
-    ecols = np.concatenate([pos(j), pos(j + 1), f2f[3 * N + j][:, None], ke], axis=1)
-    escale = np.array([dae.eps] * 7 + [1.0] * 3)
-    erate = np.array([False] * 6 + [True] + [False] * 3)
+    # x_j, x_{j+1}, thetadot_j, Omega, then xdot_j, xdot_{j+1}: the reference spin (rod_energy.spin_jets)
+    ecols = np.concatenate([pos(j), pos(j + 1), f2f[3 * N + j][:, None], ke, pos(j), pos(j + 1)], axis=1)
+    escale = np.array([dae.eps] * 7 + [1.0] * 3 + [dae.eps] * 6)
+    erate = np.array([False] * 6 + [True] + [False] * 3 + [True] * 6)
     return (ncols, nscale, nrate), (ecols, escale, erate)
 
 
@@ -151,6 +152,8 @@ def values(dae, st, border, parts=False):
     node, edge = lay.feeds
     # drag: first-order jets over the local variables of each node / edge stencil
     (F, Tq), (T, Tt) = dae.hydro.jets(st.X, st.Xd, st.thd, st.V, st.Omega)
+    # the edge jets to the DAE's edge stencil through the spin rate thetadot + psi_dot (its node rates too)
+    T, *Tt = rod_energy.spin_jets(dae.ref, st.dX, st.Xd, (T,) + tuple(Tt))
     # elastic: -Hessian, columns scaled by eps; the couples' forces as jets over the drag stencils
     ev, Qb = rod_energy.force_jets(dae.ref, st.dX, st.th, T)
     vals = [(ev, -dae.eps, 1)]

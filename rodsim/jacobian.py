@@ -38,6 +38,8 @@ class JacobianOperator:
         self.H = sp.csr_matrix((-dae.eps * ev[keep], (r[keep], c[keep])), shape=(n, n))
         self.lin = dae.hydro.linearize(X, Xd, thd, np.array([0.0, 0.0, U]), np.array([0.0, 0.0, w]), product)
         self._dX0 = dX
+        # the spin rate thd = thetadot + psi_dot: psi_dot's linearisation (rod_energy.spin_linearization)
+        self._G, self._D = rod_energy.spin_linearization(dae.ref, dX, Xd)
         self._T0 = dae.hydro.loads(X, Xd, thd, np.array([0.0, 0.0, U]), np.array([0.0, 0.0, w]))[1]
 
     def _couple_jvp(self, dX, dT):
@@ -46,6 +48,24 @@ class JacobianOperator:
         h = 1e-30
         Q = rod_energy.couple_forces(self.dae.ref, self._dX0[None] + 1j * h * dX, self._T0[None] + 1j * h * dT)
         return Q.imag / h
+
+    def _dspin(self, dX, dXd):
+        """``psi_dot``'s change (m, N-1) along displacements ``dX`` and rates ``dXd`` (m, N, 3)."""
+        return (np.einsum("jc,bjc->bj", self._G, dXd[:, 1:] - dXd[:, :-1])
+                + np.einsum("jc,bjc->bj", self._D, dX[:, 1:] - dX[:, :-1]))
+
+    def _spin_matrices(self):
+        """``(P_X, P_Xd)`` (N-1, 3N): ``d psi_dot = P_X dX + P_Xd dXd`` (:meth:`_dspin`) as matrices."""
+        N = self.dae.N
+        out = []
+        for W in (self._D, self._G):
+            P = np.zeros((N - 1, 3 * N))
+            j = np.arange(N - 1)
+            for c in range(3):
+                P[j, 3 * (j + 1) + c] += W[:, c]
+                P[j, 3 * j + c] -= W[:, c]
+            out.append(P)
+        return out
 
     def _split(self, v):
         """Directions of the rod's variables from (n, m) unknowns: ``dX (m, N, 3)``, ``dth (m, N-1)``, ``dU``, ``dw``."""
@@ -66,6 +86,7 @@ class JacobianOperator:
         vp = np.zeros_like(v) if vp is None else (np.asarray(vp, float)[:, None] if one else np.asarray(vp, float))
         dX, _, dU, dw = self._split(v)
         dXd, dthd, _, _ = self._split(vp)
+        dthd = dthd + self._dspin(dX, dXd)
         dF, dT, dFz, dTz = self.lin.apply_z(dX, dXd, dthd, dU, dw, dMx)
         dF = dF + self._couple_jvp(dX, dT)
         out = self.H @ v
@@ -103,6 +124,12 @@ class JacobianOperator:
         A[np.ix_(rows, rows)] += eps * (QX[np.ix_(frow, fcol)] + QT[frow] @ D["T_X"][:, fcol])
         A[rows, iW] += QT[frow] @ D["T_w"]
         B[np.ix_(rows, trow)] += eps * QT[np.ix_(frow, tcol)] * D["T_thd"][tcol]
+        # the spin rate's psi_dot (rod_energy.spin_linearization): every thd column takes its X and Xd columns
+        PX, PXd = self._spin_matrices()
+        for M, P in ((A, PX), (B, PXd)):
+            TP = D["T_thd"][:, None] * P[:, fcol]
+            M[np.ix_(trow, rows)] += eps * TP[tcol]
+            M[np.ix_(rows, rows)] += eps * (QT[frow] @ TP)
         # the balance rows: the linear part of Balances.axial in (Fz, Tz, U, omega)
         for which, row in ((0, iU), (1, iW)):
             def bal(fz, tz, du, dw):
@@ -112,6 +139,8 @@ class JacobianOperator:
             A[row, iW] += bal(D["Fz_w"], D["Tz_w"], 0.0, 1.0)
             B[row, rows] += bal(eps * D["Fz_Xd"][fcol], eps * D["Tz_Xd"][fcol], 0.0, 0.0)
             B[row, trow] += bal(0.0 * D["Fz_thd"][tcol], eps * D["Tz_thd"][tcol], 0.0, 0.0)
+            for M, P in ((A, PX), (B, PXd)):
+                M[row, rows] += bal(eps * (D["Fz_thd"] @ P[:, fcol]), eps * (D["Tz_thd"] @ P[:, fcol]), 0.0, 0.0)
         return A, B
 
 

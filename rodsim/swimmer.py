@@ -30,7 +30,8 @@ them is the *motion* (``Swimmer.motion``; the balance rows: :class:`rodsim.balan
 
 Free nodes and edges (every motion): ``-dE/dx_i + F_i^drag = 0`` (RFT on the
 current shape with lab velocity ``xdot + V + Omega x x``), ``-dE/dtheta_j + T_j
-= 0`` (viscous torque about the tangent, spin ``Omega . t_j + thetadot_j``).
+= 0`` (viscous torque about the tangent, spin ``Omega . t_j + thetadot_j + psi_dot_j``, the last the
+reference director's own, :mod:`rodsim.hydro.rft`).
 Shape, twist and the orientation ``x, y`` are differential, ``V``, ``Omega``
 (``U``, ``omega``) and ``omega_rel`` algebraic. Formulation and gauge:
 ``docs/free_motion.md``.
@@ -69,7 +70,7 @@ class State(NamedTuple):
     U: float  # axial: U; free: U_mean = V . n
     w: float  # axial: omega; free: Omega . n
     Xd: np.ndarray  # (N, 3) co-moving shape rate
-    thd: np.ndarray  # (N-1,) twist rate
+    thd: np.ndarray  # (N-1,) spin rate beyond Omega . t_j: thetadot_j + psi_dot_j (rod.energy.reference_spin)
     V: np.ndarray | None = None  # (3,) velocity of the body origin
     Omega: np.ndarray | None = None  # (3,) angular velocity
     e: np.ndarray | None = None  # (3,) magnetic free: the lab torque direction in the body frame
@@ -285,6 +286,8 @@ class SwimmerDAE:
         if yp is not None:
             Xd[2:] = eps * yp[self.pos_idx]
             thd[1:] = eps * yp[self.th_idx]
+            # the material frame's spin beyond Omega . t: thetadot + the reference director's own (eq. psi_dot)
+            thd += rod_energy.reference_spin(self.ref, dX, Xd)
             if self.ie is not None:
                 ed = np.asarray(yp[self.ie], float)
         V, Om, e, n, wrel = self.kinematics_of(y[self.kin_idx])

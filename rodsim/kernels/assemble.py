@@ -16,6 +16,7 @@ import numpy as np
 
 from ._jit import jit
 from .couple import force_jets as couple_force_jets
+from .couple import spin, spin_jets
 from .drag import edge_jets, node_jets
 from .residual import unpack
 from .rod import hessian
@@ -32,8 +33,12 @@ def rft_jacobian(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, e
     ``plan``: the parts in order, rows ``(source, component, repeats)``, the sources numbered as in
     :data:`rodsim.assembly.SOURCES` (``F, Tq, T, Qa, Qb, Tt``: 0 .. 5)."""
     X, dX, th, Xd, thd = unpack(y, yp, pos_idx, th_idx, xref, eps)
+    psid = spin(e0, tbar, dX, Xd)
+    for j in range(psid.shape[0]):
+        thd[j] = thd[j] + psid[j]
     Fv, Fg, Qv, Qg = node_jets(X, Xd, V, Om, wtm, wtp, wlm, wlp, zp, rho)
-    Tv, Tg, Sv, Sg = edge_jets(X, thd, Om, zr, emask)
+    Tv, Tg10, Sv, Sg10 = edge_jets(X, thd, Om, zr, emask)
+    Tg, Sg = spin_jets(e0, tbar, dX, Xd, Tg10, Sg10)
     cv, cg = couple_force_jets(e0, tbar, dX, Tv, Tg)
     _, ev = hessian(dX, th, e0, tbar, ubar, ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA)
     out = np.zeros(size)

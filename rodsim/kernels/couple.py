@@ -8,7 +8,11 @@ derives it). The same formulas, in the same order of operations, per edge on sca
 * :func:`forces` - the nodal forces of couples ``T`` (:func:`rodsim.rod.energy.couple_forces`);
 * :func:`force_jets` - the force on node ``j + 1`` and its first derivatives over the edge stencil's
   variables (:func:`rodsim.rod.energy.couple_force_jets`): ``dG/de`` by complex step (exact to
-  round-off: ``G`` is analytic in ``e``), then the product rule with the couple's own jet.
+  round-off: ``G`` is analytic in ``e``), then the product rule with the couple's own jet;
+* :func:`spin` - the reference directors' spins ``psi_dot_j = G_j . (xdot_{j+1} - xdot_j)``
+  (:func:`rodsim.rod.energy.reference_spin`), the same ``G`` that moves the couples' work onto the nodes;
+* :func:`spin_jets` - the drag jets taken to the DAE's edge stencil through ``psi_dot``
+  (:func:`rodsim.rod.energy.spin_jets`).
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import numpy as np
 from ._jit import jit
 from .vec import cross, div, dot, row, sqrt
 
-__all__ = ["forces", "force_jets"]
+__all__ = ["forces", "force_jets", "spin", "spin_jets"]
 
 CS_STEP = 1e-100  # as rodsim.rod.analytic.CS_STEP
 
@@ -91,3 +95,57 @@ def force_jets(e0, tbar, dX, Tv, Tg):
                 g[m, j, c] = Tv[j] * gG + G[m] * Tg[j, c]
     return v, g
 
+
+
+@jit
+def spin(e0, tbar, dX, Xd):
+    """``psi_dot`` (N-1,) at displacement ``dX`` and node rates ``Xd`` (N, 3)."""
+    n = e0.shape[0]
+    out = np.empty(n)
+    for j in range(n):
+        G = _G(row(tbar, j), _edge(e0, dX, j))
+        out[j] = (G[0] * (Xd[j + 1, 0] - Xd[j, 0]) + G[1] * (Xd[j + 1, 1] - Xd[j, 1])
+                  + G[2] * (Xd[j + 1, 2] - Xd[j, 2]))
+    return out
+
+
+@jit
+def _spin_row(g, j, s, Gv, dpsi, out, oj):
+    """One jet row ``g[j]`` (10 columns, ``s`` its spin column) into ``out[oj]`` (16 columns)."""
+    for c in range(10):
+        out[oj, c] = g[j, c]
+    for m in range(3):
+        out[oj, m] -= s * dpsi[m]
+        out[oj, 3 + m] += s * dpsi[m]
+        out[oj, 10 + m] = -s * Gv[m]
+        out[oj, 13 + m] = s * Gv[m]
+
+
+@jit
+def spin_jets(e0, tbar, dX, Xd, Tg, Sg):
+    """``(Tg16, Sg16)``: the twist drag's gradient ``Tg`` (N-1, 10) and its vector's ``Sg`` (3, N-1, 10) over
+    ``x_j, x_{j+1}, s_j, Omega`` taken to ``x_j, x_{j+1}, thetadot_j, Omega, xdot_j, xdot_{j+1}`` through
+    ``s_j = thetadot_j + psi_dot_j`` (``dG/de`` by complex step, as :func:`force_jets`)."""
+    n = e0.shape[0]
+    T16 = np.zeros((n, 16))
+    S16 = np.zeros((3, n, 16))
+    h = CS_STEP
+    dG = np.empty((3, 3))
+    dpsi = np.empty(3)
+    for j in range(n):
+        tb = row(tbar, j)
+        e = _edge(e0, dX, j)
+        G = _G(tb, e)
+        for i in range(3):
+            ec = (complex(e[0], h if i == 0 else 0.0), complex(e[1], h if i == 1 else 0.0),
+                  complex(e[2], h if i == 2 else 0.0))
+            Gc = _G(tb, ec)
+            for m in range(3):
+                dG[m, i] = Gc[m].imag / h
+        w = (Xd[j + 1, 0] - Xd[j, 0], Xd[j + 1, 1] - Xd[j, 1], Xd[j + 1, 2] - Xd[j, 2])
+        for i in range(3):
+            dpsi[i] = dG[0, i] * w[0] + dG[1, i] * w[1] + dG[2, i] * w[2]
+        _spin_row(Tg, j, Tg[j, 6], G, dpsi, T16, j)
+        for m in range(3):
+            _spin_row(Sg[m], j, Sg[m, j, 6], G, dpsi, S16[m], j)
+    return T16, S16

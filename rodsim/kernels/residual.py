@@ -17,6 +17,7 @@ import numpy as np
 
 from ._jit import jit
 from .couple import forces as couple_forces
+from .couple import spin
 from .drag import loads as drag_loads
 from .rod import gradient as rod_gradient
 
@@ -98,7 +99,8 @@ def pairwise_sum(a):
 
 @jit
 def unpack(y, yp, pos_idx, th_idx, xref, eps):
-    """``(X, dX, th, Xd, thd)`` of :meth:`rodsim.swimmer.SwimmerDAE.unpack` (the same products and sums)."""
+    """``(X, dX, th, Xd, thetadot)`` of :meth:`rodsim.swimmer.SwimmerDAE.unpack` (the same products and sums;
+    the reference spin ``psi_dot`` is added by the callers, which have the reference)."""
     N = xref.shape[0]
     dX = np.zeros((N, 3))
     Xd = np.zeros((N, 3))
@@ -123,12 +125,16 @@ def rft_rows(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, emask
              ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA, r):
     """The shape and twist rows of the residual into ``r``; returns ``(X, dX, th, Xd, thd, Ft, Tt)``.
 
-    As :meth:`rodsim.swimmer.SwimmerDAE.unpack`, :func:`rodsim.hydro.rft.RFT.loads` (compiled) and
+    As :meth:`rodsim.swimmer.SwimmerDAE.unpack` (``thd`` the spin rate ``thetadot + psi_dot``,
+    :func:`rodsim.rod.energy.reference_spin`), :func:`rodsim.hydro.rft.RFT.loads` (compiled) and
     :func:`rodsim.rod.energy.forces` (compiled), then ``r[pos] = (F + Q - g)[2:]``, ``r[th] = (T - g)[1:]``;
     ``Ft``, ``Tt`` (3,) the drag's total force and torque (pairwise sums, component by component).
     """
     N = xref.shape[0]
     X, dX, th, Xd, thd = unpack(y, yp, pos_idx, th_idx, xref, eps)
+    psid = spin(e0, tbar, dX, Xd)
+    for j in range(N - 1):
+        thd[j] = thd[j] + psid[j]
     F, Q, T, S = drag_loads(X, Xd, thd, V, Om, wtm, wtp, wlm, wlp, emask, zp, rho, zr)
     g = rod_gradient(dX, th, e0, tbar, ubar, ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA)
     Qc = couple_forces(e0, tbar, dX, T)

@@ -41,7 +41,7 @@ from .reference import RodReference, make_reference  # noqa: F401 - the rod's re
 __all__ = [
     "RodReference", "make_reference", "bend_twist_strains", "edge_strains", "energy",
     "gradient", "hessian_triplets", "gradient_jet", "hessian_triplets_jet", "couple_gradient", "couple_forces",
-    "couple_force_jets", "forces", "force_jets",
+    "couple_force_jets", "forces", "force_jets", "reference_spin", "spin_jets", "spin_linearization", "N_SPIN",
 ]
 
 
@@ -265,6 +265,72 @@ def couple_gradient(tbar, e):
     return tuple(c[m] * k for m in range(3))
 
 
+def _current_edges(ref: RodReference, dX):
+    """The current edge vectors as reference edge plus the change of displacement (3-tuple; no cancellation)."""
+    e0 = np.diff(ref.x, axis=0)
+    de = dX[..., 1:, :] - dX[..., :-1, :]
+    return tuple(e0[:, m] + de[..., m] for m in range(3))
+
+
+def reference_spin(ref: RodReference, dX: np.ndarray, Xd: np.ndarray) -> np.ndarray:
+    """``psi_dot_j = G_j . (xdot_{j+1} - xdot_j)`` (N-1,): the reference director's spin about ``t_j``
+    (eq. ``psi_dot`` of :mod:`rodsim.hydro.rft`; ``G_j`` :func:`couple_gradient`) at displacement ``dX``
+    and node rates ``Xd`` (N, 3). The material frame spins at ``Omega . t_j + thetadot_j + psi_dot_j``.
+    Compiled (``RODSIM_KERNELS``): :func:`rodsim.kernels.couple.spin`."""
+    if np.isrealobj(dX) and np.isrealobj(Xd) and kernels.compiled():
+        from ..kernels import couple as K
+
+        return K.spin(ref.kernel_args[0], ref.tbar, np.ascontiguousarray(dX, dtype=float),
+                      np.ascontiguousarray(Xd, dtype=float))
+    G = couple_gradient(_cols(ref.tbar), _current_edges(ref, dX))
+    w = Xd[1:] - Xd[:-1]
+    return G[0] * w[:, 0] + G[1] * w[:, 1] + G[2] * w[:, 2]
+
+
+#: the DAE's edge stencil: the drag jets' ``x_j, x_{j+1}, thetadot_j, Omega`` (:data:`rodsim.hydro.rft.N_EDGE`)
+#: and the node rates ``xdot_j, xdot_{j+1}`` the reference spin adds (:func:`spin_jets`)
+N_SPIN = 16
+
+
+def spin_jets(ref: RodReference, dX: np.ndarray, Xd: np.ndarray, jets) -> tuple:
+    """Edge jets over ``x_j, x_{j+1}, s_j, Omega`` (10 columns, ``s_j`` the spin rate beyond ``Omega . t_j`` that
+    the drag model takes) as jets over the DAE's edge stencil ``x_j, x_{j+1}, thetadot_j, Omega, xdot_j,
+    xdot_{j+1}`` (:data:`N_SPIN` columns), by the chain rule through ``s_j = thetadot_j + psi_dot_j``
+    (:func:`reference_spin`): ``d/dxdot_{j+1} = G_j d/ds = -d/dxdot_j``, and ``d/dx_{j+1} += (dG_j/de)^T
+    (xdot_{j+1} - xdot_j) d/ds = -d/dx_j``. Compiled (``RODSIM_KERNELS``): :func:`rodsim.kernels.couple.spin_jets`."""
+    n = len(ref.x) - 1
+    if (len(jets) == 4 and all(j.H is None and np.isrealobj(j.g) for j in jets) and np.isrealobj(dX)
+            and kernels.compiled()):
+        from ..kernels import couple as K
+
+        f = np.ascontiguousarray
+        Tg, Sg = K.spin_jets(ref.kernel_args[0], ref.tbar, f(dX, dtype=float), f(Xd, dtype=float),
+                             f(jets[0].g, dtype=float), f(np.stack([j.g for j in jets[1:]]), dtype=float))
+        return (J.Jet(jets[0].v, Tg),) + tuple(J.Jet(jets[1 + m].v, Sg[m]) for m in range(3))
+    Gv, dpsi = spin_linearization(ref, dX, Xd)
+    out = []
+    for jt in jets:
+        g = np.zeros((n, N_SPIN))
+        g[:, :10] = jt.g
+        s = jt.g[:, 6:7]
+        g[:, 0:3] -= s * dpsi
+        g[:, 3:6] += s * dpsi
+        g[:, 10:13] = -s * Gv
+        g[:, 13:16] = s * Gv
+        out.append(J.Jet(jt.v, g))
+    return tuple(out)
+
+
+def spin_linearization(ref: RodReference, dX: np.ndarray, Xd: np.ndarray):
+    """``(G, D)`` (N-1, 3) each: ``psi_dot_j`` (:func:`reference_spin`) changes by ``G_j . (dxdot_{j+1} -
+    dxdot_j) + D_j . (dx_{j+1} - dx_j)``, ``D_j = (dG_j/de)^T (xdot_{j+1} - xdot_j)`` (forward-mode jets)."""
+    w = Xd[1:] - Xd[:-1]
+    v = J.seed(np.concatenate([_current_edges(ref, dX)[m][:, None] for m in range(3)], axis=1), 3, False)
+    G = couple_gradient(_cols(ref.tbar), (v[0], v[1], v[2]))
+    Gv = np.stack([G[m].v for m in range(3)], axis=1)
+    return Gv, sum(G[m].g * w[:, m : m + 1] for m in range(3))
+
+
 def couple_forces(ref: RodReference, dX: np.ndarray, T: np.ndarray) -> np.ndarray:
     """Generalised forces (N, 3) on the nodes of couples ``T`` (N-1,) about the edge tangents
     (:func:`couple_gradient`) at displacement ``dX`` (N, 3) from the reference; a leading batch
@@ -290,8 +356,8 @@ def couple_forces(ref: RodReference, dX: np.ndarray, T: np.ndarray) -> np.ndarra
 
 def couple_force_jets(ref: RodReference, dX: np.ndarray, T) -> tuple:
     """The couples' force on node ``j + 1`` of each edge, ``T_j G_j`` (:func:`couple_gradient`), as
-    :class:`~rodsim.rod.jet.Jet` over the edge stencil's variables (``x_j, x_{j+1}, thetadot_j, Omega``:
-    the drag jet ``T``'s, :data:`rodsim.hydro.rft.N_EDGE`) at displacement ``dX`` (N, 3); node ``j``
+    :class:`~rodsim.rod.jet.Jet` over the edge stencil's variables (``x_j, x_{j+1}, ...``: the drag jet
+    ``T``'s, :data:`N_SPIN` of them in the DAE's Jacobian, :func:`spin_jets`) at displacement ``dX`` (N, 3); node ``j``
     takes the negative. A 3-tuple. Compiled (``RODSIM_KERNELS``): :func:`rodsim.kernels.couple.force_jets`."""
     if T.H is None and np.isrealobj(T.g) and kernels.compiled():
         from ..kernels import couple as K
@@ -302,7 +368,8 @@ def couple_force_jets(ref: RodReference, dX: np.ndarray, T) -> tuple:
     n = len(ref.x) - 1
     e0 = np.diff(ref.x, axis=0)
     de = np.diff(dX, axis=0)
-    v = J.seed(np.concatenate([np.zeros((n, 3)), de + e0, np.zeros((n, 4))], axis=1), T.g.shape[1], False)
+    k = T.g.shape[1]
+    v = J.seed(np.concatenate([np.zeros((n, 3)), de + e0, np.zeros((n, k - 6))], axis=1), k, False)
     # e = x_{j+1} - x_j: seeded as (0, e) so that d/dx_{j+1} = +1; d/dx_j = -1 follows below
     G = couple_gradient(_cols(ref.tbar), (v[3], v[4], v[5]))
     out = []
