@@ -182,3 +182,32 @@ def test_the_exact_operator_carries_the_spin():
     v, vp = np.random.default_rng(4).standard_normal((2, d.n))
     op = d.jacobian_operator(y, yp)
     assert np.max(np.abs(A @ v + B @ vp - op.matvec(v, vp))) < 1e-12 * np.max(np.abs(A @ v + B @ vp))
+
+
+def test_the_rightmost_eigenvalue_is_the_same_in_the_rest_gauge_and_re_based_at_the_steady_state():
+    """The held rotating helix (no head, 26 nodes) at P = 6000, its steady edges turned by up to 42 deg from
+    rest: the stability check's rightmost eigenvalue in the rest gauge and in frames re-based on the steady
+    state (where psi_dot vanishes to first order) is one eigenvalue of one DAE. Measured: Re -135.002570 and
+    -135.002575 (4e-8 relative), Im equal to 2e-10; with the spin left out (main before it) -134.35995 against
+    -135.00258, 4.8e-3 apart."""
+    from rodsim.steady import newton_steady
+    from rodsim.steady import stability as S
+    from rodsim.steady.drive import from_phys, scaled, to_phys
+
+    sw0 = rodsim.preset("abf", mode="rotation", translation="held", head_radius=0.0, rotation_rate=1000.0)
+    nu = Numerics(nodes=26, extrapolate=False)
+    prev = None
+    for P in np.geomspace(50, 6000, 8):  # continuation: Newton from the rigid helix does not reach 42 deg
+        d = SwimmerDAE(scaled(sw0, P / sw0.P), nu)
+        nr = newton_steady(d, d.initial_state() if prev is None else from_phys(d, prev), max_iter=60, reuse=False)
+        assert nr.converged
+        prev = to_phys(d, nr.y)
+    rest = d.ref
+    X = d.unpack(nr.y).X
+    assert G.edge_turn(rest, X) > np.radians(40)
+    a = S.assess(d, nr.y)
+    d.ref = G.rebase(rest, X)
+    b = S.assess(d, G.convert_twist(d, nr.y, rest, d.ref))
+    d.ref = rest
+    assert b.growth_rate == pytest.approx(a.growth_rate, rel=1e-6)
+    assert b.growth_frequency == pytest.approx(a.growth_frequency, rel=1e-9)
