@@ -7,7 +7,8 @@ segments). The DAE (:mod:`rodsim.swimmer`) and the steady engine (:mod:`rodsim.s
 model through this interface only; nothing asks which model it is.
 
 Variables (non-dimensional, :mod:`rodsim.scales`): node positions ``X`` (N, 3), their co-moving
-rates ``Xd`` (N, 3), the twist rates ``thd`` (N-1,), and the rigid motion of the body frame: the
+rates ``Xd`` (N, 3), the spin rates ``thd`` (N-1,) of the material frames about the edge tangents
+beyond ``Omega . t`` (the DAE's ``thetadot + psi_dot``, eq. psi_dot of :mod:`rodsim.hydro.rft`), and the rigid motion of the body frame: the
 velocity ``V`` of its origin and the angular velocity ``Omega`` (3-vectors, body frame).
 
 What every model supplies
@@ -107,7 +108,9 @@ class HydroModel:
         ``F``, ``Tq = x_i x F_i`` and ``Tt = T_j t_j`` are 3-tuples of Jets. Node jets are over
         the :data:`rodsim.hydro.rft.N_NODE` local variables ``x_{i-1}, x_i, x_{i+1}, xdot_i, V,
         Omega``, edge jets over the :data:`rodsim.hydro.rft.N_EDGE` variables ``x_j, x_{j+1},
-        thetadot_j, Omega`` (edge ``j`` spins at ``Omega . t_j + thetadot_j``).
+        s_j, Omega`` (edge ``j`` spins at ``Omega . t_j + s_j``; the DAE's ``s_j = thetadot_j + psi_dot_j``,
+        eq. psi_dot of :mod:`rodsim.hydro.rft`, and :func:`rodsim.rod.energy.spin_jets` takes the jets on
+        to its stencil).
         """
         raise NotImplementedError
 

@@ -16,7 +16,9 @@ both). The head is a sphere of radius ``a`` at
 ``c``: its flow at the filament is the exact flow of a translating and rotating sphere, the
 filament's flow acts on it through Faxen's laws (:func:`head_blocks`; the two are each other's
 adjoints, so ``M`` is symmetric up to the discretisation's own asymmetry). Rotation about each edge
-tangent keeps the local drag ``zeta_r |e_j| (Omega . t_j + thetadot_j)``.
+tangent keeps the local drag ``zeta_r |e_j| (Omega . t_j + s_j)`` (``s_j = thetadot_j + psi_dot_j``, eq.
+psi_dot of :mod:`rodsim.hydro.rft`: the DAE passes it as ``thd``, and :class:`rodsim.jacobian.JacobianOperator`
+carries ``psi_dot``'s linearisation).
 
 What is generic lives here: the mobility's LU cached per shape, the loads by one solve (a motor's
 head turning at the rate that balances its torque), the lagged mobility (:meth:`MobilityModel.freeze`),

@@ -15,13 +15,24 @@ lengths) and lab velocity ``V_i = xdot_i + V + Omega x x_i``:
 per edge ``j``:
 
 * viscous torque about the tangent ``N_j = -zeta_r |e_j| (Omega . t_j +
-  thetadot_j) t_j``. ``thetadot_j`` is the spin of the material frame
-  relative to the edge's reference director; the director's own spin under
-  shape change is left out. It vanishes in the steady state (all rates zero),
-  and for frames transported in time (the re-based frames of an attractor
-  search, docs/attractor.md 2.8); on a whirling orbit in frames referred to
-  the rest tangents it does not: measured, abf at P = 20 (34 nodes), the
-  period 2.2e-3 shorter than with re-based frames.
+  s_j) t_j`` with ``s_j`` the spin of the material frame beyond the body's
+  (the argument ``thd``). The DAE passes (:meth:`rodsim.swimmer.SwimmerDAE.unpack`)
+
+  ``s_j = thetadot_j + psi_dot_j``,  ``psi_dot_j = G_j . (xdot_{j+1} - xdot_j)``   (eq. psi_dot)
+
+  ``thetadot_j`` the spin relative to the edge's reference director and
+  ``psi_dot_j`` that director's own spin under shape change
+  (:func:`rodsim.rod.energy.reference_spin`; ``G_j``
+  :func:`rodsim.rod.energy.couple_gradient`, from the reference tangent
+  ``tbar_j`` of the DAE's current reference, :mod:`rodsim.rod.gauge`). So the
+  torque's power ``N_j . t_j s_j`` is the work rate of the generalised forces
+  it puts on ``theta_j`` and, through ``G_j``, on the edge's nodes: the twist
+  drag is symmetric and dissipative, and the DAE the same in every gauge of
+  the frames (``tests/test_spin.py``). (Before, ``psi_dot`` was left out:
+  exact in the steady state and for frames transported in time, but the
+  dynamics depended on the frames; the held rotating helix's growth rate at
+  1.1 P_c was 2.606 1/s in the rest gauge against 5.263 re-based,
+  docs/attractor.md 2.8.)
 
 The filament's totals are the force ``sum F_i`` and the torque about the body
 origin ``sum x_i x F_i + sum N_j t_j``.
@@ -54,7 +65,7 @@ __all__ = [
 ]
 
 N_NODE = 18  # x_{i-1}(3) x_i(3) x_{i+1}(3) xdot_i(3) V(3) Omega(3)
-N_EDGE = 10  # x_j(3) x_{j+1}(3) thetadot_j Omega(3)
+N_EDGE = 10  # x_j(3) x_{j+1}(3) s_j Omega(3); the DAE's stencil adds xdot_j, xdot_{j+1} (rod.energy.spin_jets)
 _N_NODE_SHAPE = 12  # the stencil's own variables; V and Omega columns follow by the chain rule
 _N_EDGE_SHAPE = 7
 
@@ -108,7 +119,7 @@ def edge_twist_loads(x0, x1, thdot, Omega, zeta_r, mask=1.0):
     """Viscous torque ``T_j`` about each edge tangent, and its vector ``T_j t_j`` (3-tuple).
 
     ``Omega`` (3-tuple) is the body's angular velocity, spinning the edge at
-    ``Omega . t_j`` on top of ``thdot``; ``mask`` (0 to 1 per edge) scales the
+    ``Omega . t_j`` on top of ``thdot`` (the spin rate ``s_j``, eq. psi_dot); ``mask`` (0 to 1 per edge) scales the
     drag of an edge (0: off).
     """
     e = J.vsub(x1, x0)
@@ -173,7 +184,7 @@ def seed_nodes(X, Xd):
 
 
 def seed_edges(X, thd):
-    """The shape variables of every edge's twist-drag stencil as first-order Jets (7 each: x_j, x_{j+1}, thetadot_j)."""
+    """The shape variables of every edge's twist-drag stencil as first-order Jets (7 each: x_j, x_{j+1}, s_j)."""
     vals = np.concatenate([X[:-1], X[1:], thd[:, None]], axis=1)
     v = J.seed(vals, _N_EDGE_SHAPE, False)
     return (v[0], v[1], v[2]), (v[3], v[4], v[5]), v[6]
@@ -195,7 +206,7 @@ def _with_rigid_columns_node(jt, X):
 
 
 def _with_rigid_columns_edge(jt, t):
-    """Append the ``Omega`` columns to an edge jet over its 7 shape variables (``d/dOmega_k = t_k d/dthetadot``)."""
+    """Append the ``Omega`` columns to an edge jet over its 7 shape variables (``d/dOmega_k = t_k d/ds_j``)."""
     g = jt.g
     return J.Jet(jt.v, np.concatenate([g, g[:, 6:7] * t], axis=1))
 

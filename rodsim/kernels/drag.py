@@ -3,7 +3,7 @@
 The same formulas as :func:`rodsim.hydro.rft.node_loads` and :func:`rodsim.hydro.rft.edge_twist_loads`
 (eq. RFT; their docstrings define them), per node and per edge on scalars. The jets are the
 first derivatives over each stencil's variables, in the column order of :mod:`rodsim.hydro.rft`
-(node: ``x_{i-1}, x_i, x_{i+1}, xdot_i, V, Omega``; edge: ``x_j, x_{j+1}, thetadot_j, Omega``),
+(node: ``x_{i-1}, x_i, x_{i+1}, xdot_i, V, Omega``; edge: ``x_j, x_{j+1}, s_j, Omega``),
 written out by the chain rule instead of propagated by jets. With ``a = x_i - x_{i-1}``,
 ``b = x_{i+1} - x_i``, the node tangent ``t = tt/|tt|``, ``tt = w_m a/|a| + w_p b/|b|``::
 
@@ -13,10 +13,11 @@ written out by the chain rule instead of propagated by jets. With ``a = x_i - x_
     dF  = -zeta_perp dl W + c (dV_i - dk t - k dt),   dk = (1 - rho)(dt.V_i + t.dV_i)
     d(x_i x F) = dx_i x F + x_i x dF;
 
-per edge, ``T = -zeta_r m |e| (Omega.t + thetadot)``:
-``dT/de = -zeta_r m [(Omega.t + thetadot) t + Omega - (Omega.t) t]``, ``d(T t) = dT t + T (I - t t^T) de/|e|``.
+per edge, ``T = -zeta_r m |e| (Omega.t + s)`` (``s = thetadot + psi_dot``, eq. psi_dot; its chain rule on to
+``xdot_j, xdot_{j+1}`` is :func:`rodsim.kernels.couple.spin_jets`):
+``dT/de = -zeta_r m [(Omega.t + s) t + Omega - (Omega.t) t]``, ``d(T t) = dT t + T (I - t t^T) de/|e|``.
 The ``V`` and ``Omega`` columns follow as in the reference (``d/dV = d/dxdot_i``,
-``d/dOmega_k = d/dxdot_i . (e_k x x_i)``; edge: ``d/dOmega_k = t_k d/dthetadot``).
+``d/dOmega_k = d/dxdot_i . (e_k x x_i)``; edge: ``d/dOmega_k = t_k d/ds``).
 """
 
 from __future__ import annotations

@@ -252,6 +252,10 @@ def couple_gradient(tbar, e):
     ``dt = (I - t t) de / |e|`` needs no projection). Without these forces the steady state of
     the discrete rod converged to a continuum whose couples are not about the tangent alone:
     ``delta z(L)`` off by 0.5-5e-5 relative, in proportion to ``zeta_r`` (docs/stiff_limit.md).
+    The same ``G_j`` gives the director's spin under a shape change, ``psi_dot_j = G_j . (xdot_{j+1} -
+    xdot_j)`` (:func:`reference_spin`, eq. psi_dot of :mod:`rodsim.hydro.rft`), which the twist drag's rate
+    includes: the couple's power ``T_j (thetadot_j + psi_dot_j)`` is then the work rate of its forces on
+    ``theta_j`` and on the two nodes, and the DAE is the same in every gauge (:mod:`rodsim.rod.gauge`).
 
     ``tbar``: 3-tuple of arrays; ``e``: the current edge vectors, 3-tuple of arrays (real or
     complex, any leading shape broadcasting with ``tbar``) or :class:`rodsim.rod.jet.Jet`.

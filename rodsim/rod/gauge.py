@@ -10,11 +10,11 @@ about each tangent (smooth while neither reference tangent is antipodal to the c
 every stencil's twist is kept (:func:`convert_angles`): the same material frames, energy and strains.
 
 Forces in the two gauges agree up to a multiple of the twist balance (the chain rule through the offset;
-``tests/test_gauge.py``). The viscous twist torque's rate leaves the reference director's own spin out
-(:mod:`rodsim.hydro.rft`), so a re-base changes the transient by a term of order
-``zeta_r |e| (d psi/dt)``, ``d psi = -(tbar x t) . dt / (1 + tbar . t)``, which shrinks with the turn
-from the reference tangent: re-basing before the turn is large makes the frames closer to time-parallel
-ones, whose spin is zero.
+``tests/test_gauge.py``). The viscous twist torque's rate includes the reference director's own spin
+``psi_dot`` (eq. psi_dot of :mod:`rodsim.hydro.rft`), so the DAE's residual is the same function of the
+material motion in either gauge once the twist rates are converted too (``thetadot_to = thetadot_from +
+psi_dot_from - psi_dot_to``; ``tests/test_spin.py``): a re-base changes nothing but the coordinates, and is
+needed only where the transport ``1 / (1 + tbar . t)`` becomes singular (an edge turned towards ``-tbar``).
 """
 
 from __future__ import annotations
