@@ -89,6 +89,8 @@ def stencil_maps(dae):
     ke = np.broadcast_to(dae.kin_cols[3:], (N - 1, 3))
     # x_j, x_{j+1}, thetadot_j, Omega, then xdot_j, xdot_{j+1}: the reference spin (rod_energy.spin_jets)
     ecols = np.concatenate([pos(j), pos(j + 1), f2f[3 * N + j][:, None], ke, pos(j), pos(j + 1)], axis=1)
+    if dae.FREE_END != "node":  # the ghost's rate stays out: the last edge reads nodes N-3, N-2 (rate_differences)
+        ecols[-1, 10:] = np.concatenate([pos(np.array([N - 3]))[0], pos(np.array([N - 2]))[0]])
     escale = np.array([dae.eps] * 7 + [1.0] * 3 + [dae.eps] * 6)
     erate = np.array([False] * 6 + [True] + [False] * 3 + [True] * 6)
     return (ncols, nscale, nrate), (ecols, escale, erate)
@@ -153,7 +155,7 @@ def values(dae, st, border, parts=False):
     # drag: first-order jets over the local variables of each node / edge stencil
     (F, Tq), (T, Tt) = dae.hydro.jets(st.X, st.Xd, st.thd, st.V, st.Omega)
     # the edge jets to the DAE's edge stencil through the spin rate thetadot + psi_dot (its node rates too)
-    T, *Tt = rod_energy.spin_jets(dae.ref, st.dX, st.Xd, (T,) + tuple(Tt))
+    T, *Tt = rod_energy.spin_jets(dae.ref, st.dX, st.Xd, (T,) + tuple(Tt), dae.FREE_END != "node")
     # elastic: -Hessian, columns scaled by eps; the couples' forces as jets over the drag stencils
     ev, Qb = rod_energy.force_jets(dae.ref, st.dX, st.th, T)
     vals = [(ev, -dae.eps, 1)]

@@ -39,7 +39,8 @@ class JacobianOperator:
         self.lin = dae.hydro.linearize(X, Xd, thd, np.array([0.0, 0.0, U]), np.array([0.0, 0.0, w]), product)
         self._dX0 = dX
         # the spin rate thd = thetadot + psi_dot: psi_dot's linearisation (rod_energy.spin_linearization)
-        self._G, self._D = rod_energy.spin_linearization(dae.ref, dX, Xd)
+        self._ghost = dae.FREE_END != "node"
+        self._G, self._D = rod_energy.spin_linearization(dae.ref, dX, Xd, self._ghost)
         self._T0 = dae.hydro.loads(X, Xd, thd, np.array([0.0, 0.0, U]), np.array([0.0, 0.0, w]))[1]
 
     def _couple_jvp(self, dX, dT):
@@ -51,19 +52,24 @@ class JacobianOperator:
 
     def _dspin(self, dX, dXd):
         """``psi_dot``'s change (m, N-1) along displacements ``dX`` and rates ``dXd`` (m, N, 3)."""
-        return (np.einsum("jc,bjc->bj", self._G, dXd[:, 1:] - dXd[:, :-1])
-                + np.einsum("jc,bjc->bj", self._D, dX[:, 1:] - dX[:, :-1]))
+        dw = dXd[:, 1:] - dXd[:, :-1]
+        if self._ghost:
+            dw[:, -1] = dw[:, -2]  # rod_energy.rate_differences
+        return (np.einsum("jc,bjc->bj", self._G, dw) + np.einsum("jc,bjc->bj", self._D, dX[:, 1:] - dX[:, :-1]))
 
     def _spin_matrices(self):
         """``(P_X, P_Xd)`` (N-1, 3N): ``d psi_dot = P_X dX + P_Xd dXd`` (:meth:`_dspin`) as matrices."""
         N = self.dae.N
         out = []
-        for W in (self._D, self._G):
+        for W, rates in ((self._D, False), (self._G, True)):
             P = np.zeros((N - 1, 3 * N))
             j = np.arange(N - 1)
+            a = j.copy()
+            if rates and self._ghost:
+                a[-1] = N - 3  # the last edge reads the rates of nodes N-3, N-2 (rod_energy.rate_differences)
             for c in range(3):
-                P[j, 3 * (j + 1) + c] += W[:, c]
-                P[j, 3 * j + c] -= W[:, c]
+                P[j, 3 * (a + 1) + c] += W[:, c]
+                P[j, 3 * a + c] -= W[:, c]
             out.append(P)
         return out
 

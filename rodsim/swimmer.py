@@ -287,7 +287,7 @@ class SwimmerDAE:
             Xd[2:] = eps * yp[self.pos_idx]
             thd[1:] = eps * yp[self.th_idx]
             # the material frame's spin beyond Omega . t: thetadot + the reference director's own (eq. psi_dot)
-            thd += rod_energy.reference_spin(self.ref, dX, Xd)
+            thd += rod_energy.reference_spin(self.ref, dX, Xd, self.FREE_END != "node")
             if self.ie is not None:
                 ed = np.asarray(yp[self.ie], float)
         V, Om, e, n, wrel = self.kinematics_of(y[self.kin_idx])

@@ -14,8 +14,20 @@ from rodsim.rod import gauge as G
 from rodsim.swimmer import SwimmerDAE
 
 
-def _dae(N=24, **kw):
-    return SwimmerDAE(rodsim.preset("abf", **kw), Numerics(nodes=N, extrapolate=False))
+class NodeEndDAE(SwimmerDAE):
+    """The former layout (last node at ``s = L``, with drag): no ghost, so every edge's spin reads its own nodes'
+    rates (:func:`rodsim.rod.energy.rate_differences`) and the identities below hold on every edge."""
+
+    FREE_END = "node"
+
+
+def _dae(N=24, end="centred", **kw):
+    cls = NodeEndDAE if end == "node" else SwimmerDAE
+    return cls(rodsim.preset("abf", **kw), Numerics(nodes=N, extrapolate=False))
+
+
+def _ghost(d):
+    return d.FREE_END != "node"
 
 
 def _bent(d, angle_deg=100.0, amp=0.02, seed=0, rate=1e3):
@@ -43,7 +55,8 @@ def _to_gauge(d, y, yp, ref_from, ref_to):
     st = d.unpack(y, yp)
     z = G.convert_twist(d, y, ref_from, ref_to)
     zp = np.array(yp, float)
-    dpsi = E.reference_spin(ref_from, st.dX, st.Xd) - E.reference_spin(ref_to, st.dX, st.Xd)
+    dpsi = (E.reference_spin(ref_from, st.dX, st.Xd, _ghost(d))
+            - E.reference_spin(ref_to, st.dX, st.Xd, _ghost(d)))
     zp[d.th_idx] += dpsi[1:] / d.eps
     return z, zp
 
@@ -58,7 +71,7 @@ def _residual_in(d, ref, y, yp):
 
 
 @pytest.mark.parametrize("kb", ["numpy", "compiled"])
-@pytest.mark.parametrize("kw", [{}, {"motion": "free"}, {"mode": "rotation", "translation": "held"}])
+@pytest.mark.parametrize("kw", [{}, {"motion": "free"}, {"mode": "rotation", "translation": "held"}, {"end": "node"}])
 def test_the_residual_is_the_same_function_of_the_material_motion_in_two_gauges(kb, kw):
     """In ``ref_to``'s gauge ``theta_old = theta_new - offset(x)``, so by the chain rule the twist rows are equal
     and the position rows differ by the couple forces of the twist rows, ``Q_new(r_theta) - Q_old(r_theta)``
@@ -85,10 +98,32 @@ def test_the_residual_is_the_same_function_of_the_material_motion_in_two_gauges(
     expect[d.pos_idx] += dq[2:]
     scale = np.max(np.abs(r0))
     # measured over these cases: 1.1-1.6e-16 of the largest row, 3.0-3.2e-16 of the largest twist row (either
-    # kernels); the spin left out, the twist rows differ by far more (next test)
+    # kernels); the spin left out, the twist rows differ by far more (test below)
     assert np.max(np.abs(r1 - expect)) < 1e-12 * scale
     tw = np.max(np.abs(r0[d.th_idx]))
     assert np.max(np.abs(r1[d.th_idx] - r0[d.th_idx])) < 1e-12 * tw
+
+
+@pytest.mark.parametrize("end", ["centred", "node"])
+def test_the_twist_rate_conversion_is_the_rate_of_the_gauges_offset(end):
+    """Independent of the drag: the two gauges' angles differ by ``offset(x)`` (:func:`rodsim.rod.gauge.twist_offset`,
+    transports and atan2), so along a motion ``xdot`` the twist rates differ by ``d offset/dt``, which must be
+    ``psi_dot_from - psi_dot_to`` (:func:`rodsim.rod.energy.reference_spin`): checked by central differences of
+    the offset in time, on every edge whose rates are its own nodes' (with a ghost end all but the last)."""
+    d = _dae(end=end)
+    y, yp = _bent(d, rate=1.0)
+    rest = d.ref
+    new = G.rebase(rest, d.unpack(_bent(d, angle_deg=60.0, seed=3)[0]).X)
+    st = d.unpack(y, yp)
+    psi = E.reference_spin(rest, st.dX, st.Xd) - E.reference_spin(new, st.dX, st.Xd)
+    rate = []
+    for h in (1e-4, 5e-5):
+        p, m = (G.twist_offset(rest, new, st.X + s * h * st.Xd) for s in (1, -1))
+        rate.append((p - m) / (2 * h))
+    k = slice(1, -1) if _ghost(d) else slice(1, None)
+    e1, e2 = (np.max(np.abs(r[k] - psi[k])) / np.max(np.abs(psi[k])) for r in rate)
+    # measured: 4e-8 and 1e-8 at h = 1e-4, 5e-5 (the h^2 truncation, ratio 4), a wrong sign or factor being O(1)
+    assert e1 < 1e-6 and 3.5 < e1 / e2 < 4.5
 
 
 def test_the_spin_is_what_makes_the_two_gauges_agree(monkeypatch):
@@ -100,9 +135,9 @@ def test_the_spin_is_what_makes_the_two_gauges_agree(monkeypatch):
     z = G.convert_twist(d, y, rest, new)
     zp = np.array(yp, float)
     st = d.unpack(y, yp)
-    zp[d.th_idx] += (E.reference_spin(rest, st.dX, st.Xd) - E.reference_spin(new, st.dX, st.Xd))[1:] / d.eps
+    zp[d.th_idx] += (E.reference_spin(rest, st.dX, st.Xd, True) - E.reference_spin(new, st.dX, st.Xd, True))[1:] / d.eps
     with kernels.use("numpy"):
-        monkeypatch.setattr(E, "reference_spin", lambda ref, dX, Xd: np.zeros(len(dX) - 1))
+        monkeypatch.setattr(E, "reference_spin", lambda ref, dX, Xd, ghost_end=False: np.zeros(len(dX) - 1))
         r0, r1 = _residual_in(d, rest, y, yp), _residual_in(d, new, z, zp)
     # measured 2.3e-7 of the largest twist row (zeta_r |e| psi_dot beside elastic twist moments), against the
     # 3e-16 of the previous test with the spin in
@@ -115,8 +150,10 @@ def test_the_twist_drag_is_symmetric_and_dissipates():
     G_j``) are ``-C`` times the rates, ``C = sum_j zeta_r m_j |e_j| b_j b_j^T``, ``b_j = (-G_j, +G_j, 1)`` on
     ``(xdot_j, xdot_{j+1}, thetadot_j)``: symmetric positive semidefinite, and the drag's power is ``-rates.C
     rates`` <= 0. Checked on the DAE's own residual: its rate Jacobian's twist-drag part (the residual's change
-    with the rates at Omega = 0 minus the nodal RFT force's, which is diagonal per node)."""
-    d = _dae(N=20, mode="rotation", translation="held")
+    with the rates at Omega = 0 minus the nodal RFT force's, which is diagonal per node). On the layout without a
+    ghost: with one, the last edge reads the ghost's rate extrapolated (:func:`rodsim.rod.energy.rate_differences`)
+    while its couple still works on the ghost, an O(h^2) asymmetry of that edge alone."""
+    d = _dae(N=20, end="node", mode="rotation", translation="held")
     y, yp = _bent(d)
     y[d.kin_idx] = 0.0  # Omega = 0: the spin is thetadot + psi_dot alone
     _, Jyp = d.jacobian_data(y, yp)
@@ -134,7 +171,7 @@ def test_the_twist_drag_is_symmetric_and_dissipates():
     assert np.max(np.abs(Bt - Bt.T)) < 1e-13 * np.max(np.abs(Bt))
     lam = np.linalg.eigvalsh(0.5 * (Bt + Bt.T))
     assert lam.max() < 1e-13 * np.max(np.abs(lam))
-    # the rank is the number of spinning edges (one b_j each): N - 2 free ones
+    # the rank is the number of spinning edges (one b_j each): the N - 2 free ones
     assert np.sum(lam < -1e-10 * np.max(np.abs(lam))) == N - 2
     # the power of the residual's twist drag along the rates is -rates . C rates
     v = yp[: d.n - d.n_border]
@@ -184,12 +221,15 @@ def test_the_exact_operator_carries_the_spin():
     assert np.max(np.abs(A @ v + B @ vp - op.matvec(v, vp))) < 1e-12 * np.max(np.abs(A @ v + B @ vp))
 
 
-def test_the_rightmost_eigenvalue_is_the_same_in_the_rest_gauge_and_re_based_at_the_steady_state():
+@pytest.mark.parametrize("end,tol,tol_im", [("node", 1e-6, 1e-9), ("centred", 5e-4, 1e-6)])
+def test_the_rightmost_eigenvalue_is_the_same_in_the_rest_gauge_and_re_based_at_the_steady_state(end, tol, tol_im):
     """The held rotating helix (no head, 26 nodes) at P = 6000, its steady edges turned by up to 42 deg from
     rest: the stability check's rightmost eigenvalue in the rest gauge and in frames re-based on the steady
-    state (where psi_dot vanishes to first order) is one eigenvalue of one DAE. Measured: Re -135.002570 and
-    -135.002575 (4e-8 relative), Im equal to 2e-10; with the spin left out (main before it) -134.35995 against
-    -135.00258, 4.8e-3 apart."""
+    state (where psi_dot vanishes to first order). Without a ghost node (``end = "node"``) one eigenvalue of one
+    DAE: measured 4e-8 relative (Re -135.002570 / -135.002575). With the centred end's ghost, whose rate the last
+    edge takes extrapolated (:func:`rodsim.rod.energy.rate_differences`), 1.5e-4 (-134.98167 / -135.00258; 2.1e-4
+    at 50 nodes, 6.6e-5 at 98, the shapes at P = 6000 differing with N). Im: 2e-10 (node), 6.4e-8 (centred). With the spin left out (main before it),
+    centred: -134.35995 / -135.00258, 4.8e-3."""
     from rodsim.steady import newton_steady
     from rodsim.steady import stability as S
     from rodsim.steady.drive import from_phys, scaled, to_phys
@@ -197,8 +237,9 @@ def test_the_rightmost_eigenvalue_is_the_same_in_the_rest_gauge_and_re_based_at_
     sw0 = rodsim.preset("abf", mode="rotation", translation="held", head_radius=0.0, rotation_rate=1000.0)
     nu = Numerics(nodes=26, extrapolate=False)
     prev = None
+    cls = NodeEndDAE if end == "node" else SwimmerDAE
     for P in np.geomspace(50, 6000, 8):  # continuation: Newton from the rigid helix does not reach 42 deg
-        d = SwimmerDAE(scaled(sw0, P / sw0.P), nu)
+        d = cls(scaled(sw0, P / sw0.P), nu)
         nr = newton_steady(d, d.initial_state() if prev is None else from_phys(d, prev), max_iter=60, reuse=False)
         assert nr.converged
         prev = to_phys(d, nr.y)
@@ -209,5 +250,5 @@ def test_the_rightmost_eigenvalue_is_the_same_in_the_rest_gauge_and_re_based_at_
     d.ref = G.rebase(rest, X)
     b = S.assess(d, G.convert_twist(d, nr.y, rest, d.ref))
     d.ref = rest
-    assert b.growth_rate == pytest.approx(a.growth_rate, rel=1e-6)
-    assert b.growth_frequency == pytest.approx(a.growth_frequency, rel=1e-9)
+    assert b.growth_rate == pytest.approx(a.growth_rate, rel=tol)
+    assert b.growth_frequency == pytest.approx(a.growth_frequency, rel=tol_im)

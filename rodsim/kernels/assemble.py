@@ -27,18 +27,18 @@ __all__ = ["rft_jacobian", "rft_jacobian_slots"]
 
 @jit
 def rft_jacobian(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, emask, zp, rho, zr, e0, tbar, ubar,
-                 ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA, plan, nscale, escale, border, slots, size):
+                 ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA, ghost, plan, nscale, escale, border, slots, size):
     """The slot sums (``size``,) of ``dF/dy`` and ``dF/dyp`` (:meth:`rodsim.swimmer.SwimmerDAE.jacobian_data`).
 
     ``plan``: the parts in order, rows ``(source, component, repeats)``, the sources numbered as in
     :data:`rodsim.assembly.SOURCES` (``F, Tq, T, Qa, Qb, Tt``: 0 .. 5)."""
     X, dX, th, Xd, thd = unpack(y, yp, pos_idx, th_idx, xref, eps)
-    psid = spin(e0, tbar, dX, Xd)
+    psid = spin(e0, tbar, dX, Xd, ghost)
     for j in range(psid.shape[0]):
         thd[j] = thd[j] + psid[j]
     Fv, Fg, Qv, Qg = node_jets(X, Xd, V, Om, wtm, wtp, wlm, wlp, zp, rho)
     Tv, Tg10, Sv, Sg10 = edge_jets(X, thd, Om, zr, emask)
-    Tg, Sg = spin_jets(e0, tbar, dX, Xd, Tg10, Sg10)
+    Tg, Sg = spin_jets(e0, tbar, dX, Xd, Tg10, Sg10, ghost)
     cv, cg = couple_force_jets(e0, tbar, dX, Tv, Tg)
     _, ev = hessian(dX, th, e0, tbar, ubar, ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA)
     out = np.zeros(size)
@@ -87,7 +87,8 @@ def rft_jacobian_slots(dae, y, yp, kin, border) -> np.ndarray:
     border = np.array(border, dtype=float)
     hy = dae.hydro
     J = rft_jacobian(y, yp, dae.pos_idx, dae.th_idx, dae.ref.x, float(dae.eps), V, Om, *hy._weights(dae.N),
-                     float(hy.zeta_perp), float(hy.rho), float(hy.zeta_r), *dae.ref.kernel_args, lay.plan,
+                     float(hy.zeta_perp), float(hy.rho), float(hy.zeta_r), *dae.ref.kernel_args,
+                     dae.FREE_END != "node", lay.plan,
                      np.ascontiguousarray(nscale, dtype=float), np.ascontiguousarray(escale, dtype=float), border,
                      lay.slot_all, size)
     J.flags.writeable = False  # callers read the values (every one copies what it keeps)

@@ -98,14 +98,22 @@ def force_jets(e0, tbar, dX, Tv, Tg):
 
 
 @jit
-def spin(e0, tbar, dX, Xd):
-    """``psi_dot`` (N-1,) at displacement ``dX`` and node rates ``Xd`` (N, 3)."""
+def _w(Xd, j, n, ghost):
+    """``xdot_{j+1} - xdot_j``; the last edge's neighbour's with a ghost end (:func:`rodsim.rod.energy.rate_differences`)."""
+    if ghost and j == n - 1 and n > 1:
+        j = n - 2
+    return (Xd[j + 1, 0] - Xd[j, 0], Xd[j + 1, 1] - Xd[j, 1], Xd[j + 1, 2] - Xd[j, 2])
+
+
+@jit
+def spin(e0, tbar, dX, Xd, ghost):
+    """``psi_dot`` (N-1,) at displacement ``dX`` and node rates ``Xd`` (N, 3); ``ghost``: a ghost end."""
     n = e0.shape[0]
     out = np.empty(n)
     for j in range(n):
         G = _G(row(tbar, j), _edge(e0, dX, j))
-        out[j] = (G[0] * (Xd[j + 1, 0] - Xd[j, 0]) + G[1] * (Xd[j + 1, 1] - Xd[j, 1])
-                  + G[2] * (Xd[j + 1, 2] - Xd[j, 2]))
+        w = _w(Xd, j, n, ghost)
+        out[j] = G[0] * w[0] + G[1] * w[1] + G[2] * w[2]
     return out
 
 
@@ -122,7 +130,7 @@ def _spin_row(g, j, s, Gv, dpsi, out, oj):
 
 
 @jit
-def spin_jets(e0, tbar, dX, Xd, Tg, Sg):
+def spin_jets(e0, tbar, dX, Xd, Tg, Sg, ghost):
     """``(Tg16, Sg16)``: the twist drag's gradient ``Tg`` (N-1, 10) and its vector's ``Sg`` (3, N-1, 10) over
     ``x_j, x_{j+1}, s_j, Omega`` taken to ``x_j, x_{j+1}, thetadot_j, Omega, xdot_j, xdot_{j+1}`` through
     ``s_j = thetadot_j + psi_dot_j`` (``dG/de`` by complex step, as :func:`force_jets`)."""
@@ -142,7 +150,7 @@ def spin_jets(e0, tbar, dX, Xd, Tg, Sg):
             Gc = _G(tb, ec)
             for m in range(3):
                 dG[m, i] = Gc[m].imag / h
-        w = (Xd[j + 1, 0] - Xd[j, 0], Xd[j + 1, 1] - Xd[j, 1], Xd[j + 1, 2] - Xd[j, 2])
+        w = _w(Xd, j, n, ghost)
         for i in range(3):
             dpsi[i] = dG[0, i] * w[0] + dG[1, i] * w[1] + dG[2, i] * w[2]
         _spin_row(Tg, j, Tg[j, 6], G, dpsi, T16, j)

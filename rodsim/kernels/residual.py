@@ -122,7 +122,7 @@ def unpack(y, yp, pos_idx, th_idx, xref, eps):
 
 @jit
 def rft_rows(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, emask, zp, rho, zr, e0, tbar, ubar,
-             ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA, r):
+             ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA, ghost, r):
     """The shape and twist rows of the residual into ``r``; returns ``(X, dX, th, Xd, thd, Ft, Tt)``.
 
     As :meth:`rodsim.swimmer.SwimmerDAE.unpack` (``thd`` the spin rate ``thetadot + psi_dot``,
@@ -132,7 +132,7 @@ def rft_rows(y, yp, pos_idx, th_idx, xref, eps, V, Om, wtm, wtp, wlm, wlp, emask
     """
     N = xref.shape[0]
     X, dX, th, Xd, thd = unpack(y, yp, pos_idx, th_idx, xref, eps)
-    psid = spin(e0, tbar, dX, Xd)
+    psid = spin(e0, tbar, dX, Xd, ghost)
     for j in range(N - 1):
         thd[j] = thd[j] + psid[j]
     F, Q, T, S = drag_loads(X, Xd, thd, V, Om, wtm, wtp, wlm, wlp, emask, zp, rho, zr)
@@ -162,7 +162,7 @@ def rft_residual(dae, y, yp, r, kin):
     hy = dae.hydro
     X, dX, th, Xd, thd, Ft, Tt = rft_rows(y, yp, dae.pos_idx, dae.th_idx, dae.ref.x, float(dae.eps), V, Om,
                                           *hy._weights(dae.N), float(hy.zeta_perp), float(hy.rho),
-                                          float(hy.zeta_r), *dae.ref.kernel_args, r)
+                                          float(hy.zeta_r), *dae.ref.kernel_args, dae.FREE_END != "node", r)
     if dae.free:
         U, w = float(V @ n), float(Om @ n)
     else:

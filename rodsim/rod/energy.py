@@ -41,7 +41,7 @@ from .reference import RodReference, make_reference  # noqa: F401 - the rod's re
 __all__ = [
     "RodReference", "make_reference", "bend_twist_strains", "edge_strains", "energy",
     "gradient", "hessian_triplets", "gradient_jet", "hessian_triplets_jet", "couple_gradient", "couple_forces",
-    "couple_force_jets", "forces", "force_jets", "reference_spin", "spin_jets", "spin_linearization", "N_SPIN",
+    "couple_force_jets", "forces", "force_jets", "reference_spin", "rate_differences", "spin_jets", "spin_linearization", "N_SPIN",
 ]
 
 
@@ -276,18 +276,32 @@ def _current_edges(ref: RodReference, dX):
     return tuple(e0[:, m] + de[..., m] for m in range(3))
 
 
-def reference_spin(ref: RodReference, dX: np.ndarray, Xd: np.ndarray) -> np.ndarray:
+def rate_differences(Xd: np.ndarray, ghost_end: bool = False) -> np.ndarray:
+    """``w_j = xdot_{j+1} - xdot_j`` (N-1, 3), the rates ``psi_dot`` reads (:func:`reference_spin`). ``ghost_end``:
+    the last node is a drag-free ghost (the centred free end, :mod:`rodsim.rod.layout`), algebraic in the DAE, whose
+    rate must not enter the residual: the last edge takes its neighbour's ``w``, i.e. the ghost's rate extrapolated
+    linearly, ``xdot_{N-1} ~ 2 xdot_{N-2} - xdot_{N-3}`` (``O(h^2)`` on a smooth rod). (With the ghost's own rate, its
+    balance gained a rank-one rate term ``zeta_r |e| G G^T`` of the size of the twist drag, a fast mode of the ghost
+    that IDA could not control: measured, the held helix at P = 18069 failed its error test at ``h = 1.5e-9``
+    after a far jump to 0.39 L, and at once with the ghost in the error test.)"""
+    w = Xd[1:] - Xd[:-1]
+    if ghost_end and len(w) > 1:
+        w[-1] = w[-2]
+    return w
+
+
+def reference_spin(ref: RodReference, dX: np.ndarray, Xd: np.ndarray, ghost_end: bool = False) -> np.ndarray:
     """``psi_dot_j = G_j . (xdot_{j+1} - xdot_j)`` (N-1,): the reference director's spin about ``t_j``
     (eq. ``psi_dot`` of :mod:`rodsim.hydro.rft`; ``G_j`` :func:`couple_gradient`) at displacement ``dX``
-    and node rates ``Xd`` (N, 3). The material frame spins at ``Omega . t_j + thetadot_j + psi_dot_j``.
-    Compiled (``RODSIM_KERNELS``): :func:`rodsim.kernels.couple.spin`."""
+    and node rates ``Xd`` (N, 3); ``ghost_end``: :func:`rate_differences`. The material frame spins at
+    ``Omega . t_j + thetadot_j + psi_dot_j``. Compiled (``RODSIM_KERNELS``): :func:`rodsim.kernels.couple.spin`."""
     if np.isrealobj(dX) and np.isrealobj(Xd) and kernels.compiled():
         from ..kernels import couple as K
 
         return K.spin(ref.kernel_args[0], ref.tbar, np.ascontiguousarray(dX, dtype=float),
-                      np.ascontiguousarray(Xd, dtype=float))
+                      np.ascontiguousarray(Xd, dtype=float), bool(ghost_end))
     G = couple_gradient(_cols(ref.tbar), _current_edges(ref, dX))
-    w = Xd[1:] - Xd[:-1]
+    w = rate_differences(Xd, ghost_end)
     return G[0] * w[:, 0] + G[1] * w[:, 1] + G[2] * w[:, 2]
 
 
@@ -296,10 +310,11 @@ def reference_spin(ref: RodReference, dX: np.ndarray, Xd: np.ndarray) -> np.ndar
 N_SPIN = 16
 
 
-def spin_jets(ref: RodReference, dX: np.ndarray, Xd: np.ndarray, jets) -> tuple:
+def spin_jets(ref: RodReference, dX: np.ndarray, Xd: np.ndarray, jets, ghost_end: bool = False) -> tuple:
     """Edge jets over ``x_j, x_{j+1}, s_j, Omega`` (10 columns, ``s_j`` the spin rate beyond ``Omega . t_j`` that
     the drag model takes) as jets over the DAE's edge stencil ``x_j, x_{j+1}, thetadot_j, Omega, xdot_j,
-    xdot_{j+1}`` (:data:`N_SPIN` columns), by the chain rule through ``s_j = thetadot_j + psi_dot_j``
+    xdot_{j+1}`` (:data:`N_SPIN` columns; ``ghost_end``: the last edge's two rate columns are those of nodes
+    ``N-3, N-2``, :func:`rate_differences`), by the chain rule through ``s_j = thetadot_j + psi_dot_j``
     (:func:`reference_spin`): ``d/dxdot_{j+1} = G_j d/ds = -d/dxdot_j``, and ``d/dx_{j+1} += (dG_j/de)^T
     (xdot_{j+1} - xdot_j) d/ds = -d/dx_j``. Compiled (``RODSIM_KERNELS``): :func:`rodsim.kernels.couple.spin_jets`."""
     n = len(ref.x) - 1
@@ -309,9 +324,10 @@ def spin_jets(ref: RodReference, dX: np.ndarray, Xd: np.ndarray, jets) -> tuple:
 
         f = np.ascontiguousarray
         Tg, Sg = K.spin_jets(ref.kernel_args[0], ref.tbar, f(dX, dtype=float), f(Xd, dtype=float),
-                             f(jets[0].g, dtype=float), f(np.stack([j.g for j in jets[1:]]), dtype=float))
+                             f(jets[0].g, dtype=float), f(np.stack([j.g for j in jets[1:]]), dtype=float),
+                             bool(ghost_end))
         return (J.Jet(jets[0].v, Tg),) + tuple(J.Jet(jets[1 + m].v, Sg[m]) for m in range(3))
-    Gv, dpsi = spin_linearization(ref, dX, Xd)
+    Gv, dpsi = spin_linearization(ref, dX, Xd, ghost_end)
     out = []
     for jt in jets:
         g = np.zeros((n, N_SPIN))
@@ -325,10 +341,10 @@ def spin_jets(ref: RodReference, dX: np.ndarray, Xd: np.ndarray, jets) -> tuple:
     return tuple(out)
 
 
-def spin_linearization(ref: RodReference, dX: np.ndarray, Xd: np.ndarray):
-    """``(G, D)`` (N-1, 3) each: ``psi_dot_j`` (:func:`reference_spin`) changes by ``G_j . (dxdot_{j+1} -
-    dxdot_j) + D_j . (dx_{j+1} - dx_j)``, ``D_j = (dG_j/de)^T (xdot_{j+1} - xdot_j)`` (forward-mode jets)."""
-    w = Xd[1:] - Xd[:-1]
+def spin_linearization(ref: RodReference, dX: np.ndarray, Xd: np.ndarray, ghost_end: bool = False):
+    """``(G, D)`` (N-1, 3) each: ``psi_dot_j`` (:func:`reference_spin`) changes by ``G_j . dw_j + D_j . (dx_{j+1} -
+    dx_j)``, ``dw`` the change of :func:`rate_differences`, ``D_j = (dG_j/de)^T w_j`` (forward-mode jets)."""
+    w = rate_differences(Xd, ghost_end)
     v = J.seed(np.concatenate([_current_edges(ref, dX)[m][:, None] for m in range(3)], axis=1), 3, False)
     G = couple_gradient(_cols(ref.tbar), (v[0], v[1], v[2]))
     Gv = np.stack([G[m].v for m in range(3)], axis=1)
