@@ -1,8 +1,9 @@
 """The held rotating helix's rightmost eigenvalue in the rest gauge and in frames re-based at the steady state.
 
-The twist drag's rate leaves the reference director's spin out (rodsim/hydro/rft.py); in frames re-based at the
-steady state that spin vanishes to first order in the perturbation, so there the linearisation is that of the
-DAE with the spin included (docs/attractor.md 2.8). Prints both at the given multiples of P_c = 12431:
+The twist drag's rate includes the reference director's spin (rodsim/hydro/rft.py, eq. psi_dot), so the two
+agree (to the last edge's ghost-rate extrapolation: 2e-3 of Re lambda at 1.1 P_c); before it they did not (the
+former rest-gauge P_c = 12431 is the unit of the arguments; the spin-correct one is 0.969 of it, docs/attractor.md
+2.9). Prints both at the given multiples of P_c = 12431:
 
     PYTHONPATH=. python scripts/frames_eigenvalue.py 0.9 1.0 1.1 1.5
 """

@@ -9,10 +9,13 @@ rest tangents). :class:`Frames` therefore keeps two references on the DAE's beha
 * the *integration* reference (``dae.ref``): once a sample's largest edge turn from it exceeds
   :data:`REBASE_TURN` it is re-based on that sample, space-parallel (:func:`rodsim.rod.gauge.rebase`), and
   IDA restarted there with the cycle being recorded going on; from then on (:attr:`Frames.active`) every
-  sample re-bases it with the directors transported (:meth:`Frames.carry`: the angles and the residual
-  unchanged, no restart), so the frames are transported in time and the twist drag's omitted reference
-  spin (:mod:`rodsim.hydro.rft`) is zero to first order in the sample spacing; a space-parallel re-base
-  with a restart again whenever a reference twist drifts past :data:`MREF_LIMIT`;
+  sample re-bases it with the directors transported (:meth:`Frames.carry`: the angles unchanged, no
+  restart), so the frames are transported in time; a space-parallel re-base with a restart again whenever a
+  reference twist drifts past :data:`MREF_LIMIT`. (The per-sample re-bases were made when the twist drag
+  left the reference director's spin out, to keep it zero; with the spin in (eq. psi_dot of
+  :mod:`rodsim.hydro.rft`) the DAE is the same in every gauge and they are no longer needed, but they stay:
+  a carry changes what IDA's twist rates mean by the old frames' ``psi_dot`` over one sample, its history
+  unconverted; removing them is not yet measured, docs/attractor.md 2.9);
 * the *crossing* gauge (:attr:`Frames.anchor`): every crossing state, and the unstable steady state
   the deviations are measured from, are expressed in it (:func:`rodsim.rod.gauge.convert_twist`), so the
   cycle acceptance, the extrapolations and the jumps compare and combine states of one gauge. It is
@@ -35,7 +38,7 @@ __all__ = ["MREF_LIMIT", "REBASE_TURN", "Frames", "in_rest_gauge"]
 
 #: an edge turned further than this from its reference tangent re-bases the reference (the transport's
 #: ``1 / (1 + tbar . t)`` is 2 there, 66 at the 170 deg the frames are refused at; the reference director's
-#: spin per turn, which the twist drag's rate leaves out, ``tan(turn / 2)``, is 1.7). Above the held rotating
+#: spin per turn, ``tan(turn / 2)``, is 1.7). Above the held rotating
 #: helix's unstable steady state (86 deg from rest at 1.5 P_c), so its linear regime is integrated in the gauge
 #: its stability check used; measured there: see docs/attractor.md 2.7
 REBASE_TURN = math.radians(120.0)
@@ -95,7 +98,8 @@ class Frames:
 
     def carry(self, y) -> bool:
         """Once :attr:`active`: re-base the integration reference on the sample ``y`` with its directors
-        transported (the angles and the DAE's residual unchanged, IDA goes on), unless a stencil's reference
+        transported (the angles unchanged, IDA goes on: the twist rates' meaning moves by the old frames'
+        ``psi_dot``, one sample's turn, which IDA's history keeps), unless a stencil's reference
         twist has drifted past :data:`MREF_LIMIT` (the holonomy of transport in time), which needs a
         space-parallel re-base and a restart: then ``False``."""
         X = self.X(y)
@@ -115,8 +119,8 @@ class Frames:
         re-based on ``y`` once re-bases have begun (:attr:`active`). So each cycle's re-bases are a function
         of its start, the return map ``y -> G(y)`` a function of ``y`` alone, and its fixed point an orbit
         (with the reference carried on, the re-bases fell 2.5 to a cycle and the periods of successive cycles
-        repeated every 3rd, 6.283057, 6.283205, 6.283339 at 0.73 L: the twist drag's rate leaves the
-        reference director's spin out, :mod:`rodsim.rod.gauge`)."""
+        repeated every 3rd, 6.283057, 6.283205, 6.283339 at 0.73 L: then the twist drag's rate left the
+        reference director's spin out, :mod:`rodsim.hydro.rft`)."""
         if self.active:
             self.dae.ref = _g.rebase(self.anchor, self.X(y))
             self.rebases += 1

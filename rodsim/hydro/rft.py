@@ -28,7 +28,13 @@ per edge ``j``:
   torque's power ``N_j . t_j s_j`` is the work rate of the generalised forces
   it puts on ``theta_j`` and, through ``G_j``, on the edge's nodes: the twist
   drag is symmetric and dissipative, and the DAE the same in every gauge of
-  the frames (``tests/test_spin.py``). (Before, ``psi_dot`` was left out:
+  the frames (``tests/test_spin.py``). One exception: with the centred free
+  end the last node is a drag-free ghost, algebraic, whose rate must not
+  enter the residual, so the last (half) edge takes its neighbour's rate
+  difference (:func:`rodsim.rod.energy.rate_differences`: the ghost's rate
+  extrapolated, ``O(h^2)``); there symmetry and gauge invariance hold to that
+  order (held helix, 98 nodes, 88 deg from rest: rightmost ``Re lambda``
+  5.2528 rest gauge against 5.2627 re-based at 1.1 P_c). (Before, ``psi_dot`` was left out:
   exact in the steady state and for frames transported in time, but the
   dynamics depended on the frames; the held rotating helix's growth rate at
   1.1 P_c was 2.606 1/s in the rest gauge against 5.263 re-based,

@@ -45,6 +45,21 @@ def _edge(e0, dX, j):
 
 
 @jit
+def _G_and_derivative(tbar, e0, dX, j, dG):
+    """``G`` of edge ``j``, and ``dG/de`` (3, 3) into ``dG`` by complex step (exact to round-off: ``G`` is analytic)."""
+    h = CS_STEP
+    tb = row(tbar, j)
+    e = _edge(e0, dX, j)
+    for i in range(3):
+        ec = (complex(e[0], h if i == 0 else 0.0), complex(e[1], h if i == 1 else 0.0),
+              complex(e[2], h if i == 2 else 0.0))
+        Gc = _G(tb, ec)
+        for m in range(3):
+            dG[m, i] = Gc[m].imag / h
+    return _G(tb, e)
+
+
+@jit
 def forces(e0, tbar, dX, T):
     """Nodal forces (N, 3) of couples ``T`` (N-1,) about the edge tangents at displacement ``dX`` (N, 3)."""
     N = dX.shape[0]
@@ -71,18 +86,9 @@ def force_jets(e0, tbar, dX, Tv, Tg):
     k = Tg.shape[1]
     v = np.empty((n, 3))
     g = np.zeros((3, n, k))
-    h = CS_STEP
     dG = np.empty((3, 3))
     for j in range(n):
-        tb = row(tbar, j)
-        e = _edge(e0, dX, j)
-        G = _G(tb, e)
-        for i in range(3):
-            ec = (complex(e[0], h if i == 0 else 0.0), complex(e[1], h if i == 1 else 0.0),
-                  complex(e[2], h if i == 2 else 0.0))
-            Gc = _G(tb, ec)
-            for m in range(3):
-                dG[m, i] = Gc[m].imag / h
+        G = _G_and_derivative(tbar, e0, dX, j, dG)
         for m in range(3):
             v[j, m] = Tv[j] * G[m]
             # product rule as rodsim.rod.jet.Jet.__mul__: T.v * G.g + G.v * T.g, G.g = (-dG/de, +dG/de, 0 ...)
@@ -137,19 +143,10 @@ def spin_jets(e0, tbar, dX, Xd, Tg, Sg, ghost):
     n = e0.shape[0]
     T16 = np.zeros((n, 16))
     S16 = np.zeros((3, n, 16))
-    h = CS_STEP
     dG = np.empty((3, 3))
     dpsi = np.empty(3)
     for j in range(n):
-        tb = row(tbar, j)
-        e = _edge(e0, dX, j)
-        G = _G(tb, e)
-        for i in range(3):
-            ec = (complex(e[0], h if i == 0 else 0.0), complex(e[1], h if i == 1 else 0.0),
-                  complex(e[2], h if i == 2 else 0.0))
-            Gc = _G(tb, ec)
-            for m in range(3):
-                dG[m, i] = Gc[m].imag / h
+        G = _G_and_derivative(tbar, e0, dX, j, dG)
         w = _w(Xd, j, n, ghost)
         for i in range(3):
             dpsi[i] = dG[0, i] * w[0] + dG[1, i] * w[1] + dG[2, i] * w[2]
