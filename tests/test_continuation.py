@@ -300,7 +300,12 @@ def test_follow_stiffness_equals_independent_runs():
     assert r.status == ref.status == "steady"
     for k in ("U", "delta_U", "delta_z_L", "delta_x_L"):
         assert getattr(r, k) == pytest.approx(getattr(ref, k), rel=1e-9, abs=0)
-    assert r.error_estimate["delta_U"] == pytest.approx(ref.error_estimate["delta_U"], rel=1e-6, abs=0)
+    # the estimates differ by their time-tolerance terms (IDA's noise, a function of each run's path) and the
+    # levels' last digits: measured 5.1e-21 (1.3e-6 of the estimate) against time terms 0 and 5.6e-21 and levels
+    # 1.4e-7 apart (with the twist drag's reference spin; before it 2.2e-21 against 2.8e-21 and 5.6e-21)
+    bud_r, bud_ref = r.error_budget["delta_U"], ref.error_budget["delta_U"]
+    bound = bud_r["time_tolerance"] + bud_ref["time_tolerance"] + 1e-6 * ref.error_estimate["delta_U"]
+    assert abs(r.error_estimate["delta_U"] - ref.error_estimate["delta_U"]) <= bound
 
 
 def test_follow_stiffness_reports_unstable_cases_as_results():

@@ -179,12 +179,13 @@ def test_settles_by_newton_check_when_ida_noise_holds_the_rate_up():
     # steady state; the state equals a tight-tolerance run (which settles by the
     # rate test, some 10x slower).
     sw = rodsim.preset("salmonella", alpha_deg=20.0, bending_stiffness=1.43e-22 * 0.193 / 0.0398)
-    # (whether the noise holds the rate up depends on N: with the centred free end N = 31 happens
-    # to settle by the rate test, N = 26, 28, 30, 32, 33, 34, 40 do not)
-    r = run(sw, Numerics(nodes=32, extrapolate=False))
+    # (whether the noise holds the rate up depends on N and on IDA's path: with the twist drag's reference
+    # spin, N = 32, 34, 38, 40 happen to settle by the rate test, N = 26, 28, 30, 31, 33, 36 do not; before
+    # it N = 31 settled and 26, 28, 30, 32, 33, 34, 40 did not)
+    r = run(sw, Numerics(nodes=33, extrapolate=False))
     assert r.status == "steady" and "of the Newton steady state" in r.message
     assert r.stability["stable"] is True
-    tight = run(sw, Numerics(nodes=32, rtol=1e-8, atol=1e-10, extrapolate=False))
+    tight = run(sw, Numerics(nodes=33, rtol=1e-8, atol=1e-10, extrapolate=False))
     assert tight.status == "steady" and "shape rate" in tight.message
     assert r.U == pytest.approx(tight.U, rel=1e-11, abs=0)
     assert np.max(np.abs(r.x - tight.x)) < 1e-9 * np.max(np.abs(tight.delta_r))
