@@ -41,7 +41,7 @@ from .reference import RodReference, make_reference  # noqa: F401 - the rod's re
 __all__ = [
     "RodReference", "make_reference", "bend_twist_strains", "edge_strains", "energy",
     "gradient", "hessian_triplets", "gradient_jet", "hessian_triplets_jet", "couple_gradient", "couple_forces",
-    "couple_force_jets", "forces", "force_jets",
+    "couple_force_jets", "forces", "force_jets", "reference_spin", "rate_differences", "spin_jets", "spin_linearization", "N_SPIN",
 ]
 
 
@@ -252,6 +252,10 @@ def couple_gradient(tbar, e):
     ``dt = (I - t t) de / |e|`` needs no projection). Without these forces the steady state of
     the discrete rod converged to a continuum whose couples are not about the tangent alone:
     ``delta z(L)`` off by 0.5-5e-5 relative, in proportion to ``zeta_r`` (docs/stiff_limit.md).
+    The same ``G_j`` gives the director's spin under a shape change, ``psi_dot_j = G_j . (xdot_{j+1} -
+    xdot_j)`` (:func:`reference_spin`, eq. psi_dot of :mod:`rodsim.hydro.rft`), which the twist drag's rate
+    includes: the couple's power ``T_j (thetadot_j + psi_dot_j)`` is then the work rate of its forces on
+    ``theta_j`` and on the two nodes, and the DAE is the same in every gauge (:mod:`rodsim.rod.gauge`).
 
     ``tbar``: 3-tuple of arrays; ``e``: the current edge vectors, 3-tuple of arrays (real or
     complex, any leading shape broadcasting with ``tbar``) or :class:`rodsim.rod.jet.Jet`.
@@ -263,6 +267,88 @@ def couple_gradient(tbar, e):
     c = J.cross(tbar, t)
     k = -1.0 / ((1.0 + J.dot(tbar, t)) * n)
     return tuple(c[m] * k for m in range(3))
+
+
+def _current_edges(ref: RodReference, dX):
+    """The current edge vectors as reference edge plus the change of displacement (3-tuple; no cancellation)."""
+    e0 = np.diff(ref.x, axis=0)
+    de = dX[..., 1:, :] - dX[..., :-1, :]
+    return tuple(e0[:, m] + de[..., m] for m in range(3))
+
+
+def rate_differences(Xd: np.ndarray, ghost_end: bool = False) -> np.ndarray:
+    """``w_j = xdot_{j+1} - xdot_j`` (N-1, 3), the rates ``psi_dot`` reads (:func:`reference_spin`). ``ghost_end``:
+    the last node is a drag-free ghost (the centred free end, :mod:`rodsim.rod.layout`), algebraic in the DAE, whose
+    rate must not enter the residual: the last edge takes its neighbour's ``w``, i.e. the ghost's rate extrapolated
+    linearly, ``xdot_{N-1} ~ 2 xdot_{N-2} - xdot_{N-3}`` (``O(h^2)`` on a smooth rod). (With the ghost's own rate, its
+    balance gained a rank-one rate term ``zeta_r |e| G G^T`` of the size of the twist drag, a fast mode of the ghost
+    that IDA could not control: measured, the held helix at P = 18069 failed its error test at ``h = 1.5e-9``
+    after a far jump to 0.39 L, and at once with the ghost in the error test.)"""
+    w = Xd[1:] - Xd[:-1]
+    if ghost_end and len(w) > 1:
+        w[-1] = w[-2]
+    return w
+
+
+def reference_spin(ref: RodReference, dX: np.ndarray, Xd: np.ndarray, ghost_end: bool = False) -> np.ndarray:
+    """``psi_dot_j = G_j . (xdot_{j+1} - xdot_j)`` (N-1,): the reference director's spin about ``t_j``
+    (eq. ``psi_dot`` of :mod:`rodsim.hydro.rft`; ``G_j`` :func:`couple_gradient`) at displacement ``dX``
+    and node rates ``Xd`` (N, 3); ``ghost_end``: :func:`rate_differences`. The material frame spins at
+    ``Omega . t_j + thetadot_j + psi_dot_j``. Compiled (``RODSIM_KERNELS``): :func:`rodsim.kernels.couple.spin`."""
+    if np.isrealobj(dX) and np.isrealobj(Xd) and kernels.compiled():
+        from ..kernels import couple as K
+
+        return K.spin(ref.kernel_args[0], ref.tbar, np.ascontiguousarray(dX, dtype=float),
+                      np.ascontiguousarray(Xd, dtype=float), bool(ghost_end))
+    G = couple_gradient(_cols(ref.tbar), _current_edges(ref, dX))
+    w = rate_differences(Xd, ghost_end)
+    return G[0] * w[:, 0] + G[1] * w[:, 1] + G[2] * w[:, 2]
+
+
+#: the DAE's edge stencil: the drag jets' ``x_j, x_{j+1}, thetadot_j, Omega`` (:data:`rodsim.hydro.rft.N_EDGE`)
+#: and the node rates ``xdot_j, xdot_{j+1}`` the reference spin adds (:func:`spin_jets`)
+N_SPIN = 16
+
+
+def spin_jets(ref: RodReference, dX: np.ndarray, Xd: np.ndarray, jets, ghost_end: bool = False) -> tuple:
+    """Edge jets over ``x_j, x_{j+1}, s_j, Omega`` (10 columns, ``s_j`` the spin rate beyond ``Omega . t_j`` that
+    the drag model takes) as jets over the DAE's edge stencil ``x_j, x_{j+1}, thetadot_j, Omega, xdot_j,
+    xdot_{j+1}`` (:data:`N_SPIN` columns; ``ghost_end``: the last edge's two rate columns are those of nodes
+    ``N-3, N-2``, :func:`rate_differences`), by the chain rule through ``s_j = thetadot_j + psi_dot_j``
+    (:func:`reference_spin`): ``d/dxdot_{j+1} = G_j d/ds = -d/dxdot_j``, and ``d/dx_{j+1} += (dG_j/de)^T
+    (xdot_{j+1} - xdot_j) d/ds = -d/dx_j``. Compiled (``RODSIM_KERNELS``): :func:`rodsim.kernels.couple.spin_jets`."""
+    n = len(ref.x) - 1
+    if (len(jets) == 4 and all(j.H is None and np.isrealobj(j.g) for j in jets) and np.isrealobj(dX)
+            and kernels.compiled()):
+        from ..kernels import couple as K
+
+        f = np.ascontiguousarray
+        Tg, Sg = K.spin_jets(ref.kernel_args[0], ref.tbar, f(dX, dtype=float), f(Xd, dtype=float),
+                             f(jets[0].g, dtype=float), f(np.stack([j.g for j in jets[1:]]), dtype=float),
+                             bool(ghost_end))
+        return (J.Jet(jets[0].v, Tg),) + tuple(J.Jet(jets[1 + m].v, Sg[m]) for m in range(3))
+    Gv, dpsi = spin_linearization(ref, dX, Xd, ghost_end)
+    out = []
+    for jt in jets:
+        g = np.zeros((n, N_SPIN))
+        g[:, :10] = jt.g
+        s = jt.g[:, 6:7]
+        g[:, 0:3] -= s * dpsi
+        g[:, 3:6] += s * dpsi
+        g[:, 10:13] = -s * Gv
+        g[:, 13:16] = s * Gv
+        out.append(J.Jet(jt.v, g))
+    return tuple(out)
+
+
+def spin_linearization(ref: RodReference, dX: np.ndarray, Xd: np.ndarray, ghost_end: bool = False):
+    """``(G, D)`` (N-1, 3) each: ``psi_dot_j`` (:func:`reference_spin`) changes by ``G_j . dw_j + D_j . (dx_{j+1} -
+    dx_j)``, ``dw`` the change of :func:`rate_differences`, ``D_j = (dG_j/de)^T w_j`` (forward-mode jets)."""
+    w = rate_differences(Xd, ghost_end)
+    v = J.seed(np.concatenate([_current_edges(ref, dX)[m][:, None] for m in range(3)], axis=1), 3, False)
+    G = couple_gradient(_cols(ref.tbar), (v[0], v[1], v[2]))
+    Gv = np.stack([G[m].v for m in range(3)], axis=1)
+    return Gv, sum(G[m].g * w[:, m : m + 1] for m in range(3))
 
 
 def couple_forces(ref: RodReference, dX: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -290,8 +376,8 @@ def couple_forces(ref: RodReference, dX: np.ndarray, T: np.ndarray) -> np.ndarra
 
 def couple_force_jets(ref: RodReference, dX: np.ndarray, T) -> tuple:
     """The couples' force on node ``j + 1`` of each edge, ``T_j G_j`` (:func:`couple_gradient`), as
-    :class:`~rodsim.rod.jet.Jet` over the edge stencil's variables (``x_j, x_{j+1}, thetadot_j, Omega``:
-    the drag jet ``T``'s, :data:`rodsim.hydro.rft.N_EDGE`) at displacement ``dX`` (N, 3); node ``j``
+    :class:`~rodsim.rod.jet.Jet` over the edge stencil's variables (``x_j, x_{j+1}, ...``: the drag jet
+    ``T``'s, :data:`N_SPIN` of them in the DAE's Jacobian, :func:`spin_jets`) at displacement ``dX`` (N, 3); node ``j``
     takes the negative. A 3-tuple. Compiled (``RODSIM_KERNELS``): :func:`rodsim.kernels.couple.force_jets`."""
     if T.H is None and np.isrealobj(T.g) and kernels.compiled():
         from ..kernels import couple as K
@@ -302,7 +388,8 @@ def couple_force_jets(ref: RodReference, dX: np.ndarray, T) -> tuple:
     n = len(ref.x) - 1
     e0 = np.diff(ref.x, axis=0)
     de = np.diff(dX, axis=0)
-    v = J.seed(np.concatenate([np.zeros((n, 3)), de + e0, np.zeros((n, 4))], axis=1), T.g.shape[1], False)
+    k = T.g.shape[1]
+    v = J.seed(np.concatenate([np.zeros((n, 3)), de + e0, np.zeros((n, k - 6))], axis=1), k, False)
     # e = x_{j+1} - x_j: seeded as (0, e) so that d/dx_{j+1} = +1; d/dx_j = -1 follows below
     G = couple_gradient(_cols(ref.tbar), (v[3], v[4], v[5]))
     out = []
