@@ -6,10 +6,12 @@ that touches SUNDIALS is built here, inside the worker.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
 import signal
+import sys
 import time
 import traceback
 
@@ -21,6 +23,8 @@ single_threaded()
 from rodsim.deadline import WallTimeExceeded, within  # noqa: E402
 from rodsim.preflight import ResourceRefused  # noqa: E402
 from rodsim.status import BRANCH, ERROR, STEADY, THEORY  # noqa: E402
+
+from rodsim.solverlog import captured, summary  # noqa: E402
 
 from .store import SCHEMA, case_key, clean, code_version  # noqa: E402
 
@@ -73,6 +77,16 @@ def init_worker(main_pid: int | None = None, main_start: int | None = None, errq
         os._exit(EXIT_INIT_FAILED)
 
 
+
+
+def _say_warnings(cases) -> None:
+    """One line on stderr per case whose solver printed (``[(key, swimmer inputs, counts), ...]``): the lines
+    themselves were counted into the record's ``solver_warnings`` (:mod:`rodsim.solverlog`)."""
+    for key, sw, kinds in cases:
+        if kinds:
+            where = ", ".join(f"{k} = {sw[k]:.4g}" for k in ("alpha_deg", "P") if isinstance(sw.get(k), (int, float)))
+            print(f"rodsim: case {key[:12]}{' (' + where + ')' if where else ''}: SUNDIALS printed "
+                  f"{summary(kinds)}; counted in the record's solver_warnings", file=sys.stderr, flush=True)
 
 
 def _json_safe(rec: dict) -> dict:
@@ -192,7 +206,11 @@ def compute_case(inputs: dict, key: str, code: dict) -> dict:
         else:
             from rodsim.solve import run
 
-            res = run(sw, nu, theory=False)
+            with captured() as cap:
+                try:
+                    res = run(sw, nu, theory=False)
+                finally:
+                    rec["solver_warnings"] = cap.mark()
             _fill(rec, res, sw, theory)
     except ResourceRefused:
         # not enough memory here and now (other workers, other programs): the case is lost, not stored,
@@ -206,6 +224,7 @@ def compute_case(inputs: dict, key: str, code: dict) -> dict:
     rec["worker_wall_s"] = time.perf_counter() - t0
     rec["worker_cpu_s"] = time.process_time() - c0
     rec["finished_at"] = time.time()
+    _say_warnings([(key, inputs.get("swimmer") or {}, rec.get("solver_warnings"))])
     return _json_safe(clean(rec))
 
 
@@ -238,6 +257,15 @@ def compute_branch(inputs: dict, key: str, code: dict) -> dict:
         return {"branch": _json_safe(clean(brec)), "cases": []}
     bid = inputs_key(inputs)
     cases, texts = [], []
+    said = []  # (key, where, the solver's lines) of each case, for one line each on stderr
+    stack = contextlib.ExitStack()
+    cap = stack.enter_context(captured())
+    marks = {}  # id(Result) -> the solver's lines while it was computed (rodsim.solverlog)
+
+    def marked(res):
+        marks[id(res)] = cap.mark()
+        return res
+
     try:
         from rodsim import theory
         from rodsim.continuation import follow_stiffness
@@ -254,13 +282,15 @@ def compute_branch(inputs: dict, key: str, code: dict) -> dict:
         per_case = nu.wall_time_max + (nu.attractor_wall_time_max if nu.attractor == "on" else 0.0)
         budget = per_case * (len(Ps) + 1 + (BRANCH_REFINE_BUDGET if inputs.get("locate") else 0))
         with within(time.perf_counter() + budget, budget):
-            br = follow_stiffness(base, nu, Ps, theory=True, cross_check=bool(inputs.get("cross_check", True)))
+            br = follow_stiffness(base, nu, Ps, theory=True, cross_check=bool(inputs.get("cross_check", True)),
+                                  progress=marked)
+            cap.mark()  # the cross-check's lines count for the branch only
         grid = list(br.results)  # ascending P, one per inputs["P"]
         located = None
         pool = None
         if inputs.get("locate"):
             loc = inputs["locate"]
-            pool = regime.Pool(grid, lambda P: br.refine(P, theory=True))
+            pool = regime.Pool(grid, lambda P: marked(br.refine(P, theory=True)))
             try:
                 with within(time.perf_counter() + budget, budget):
                     located = regime.locate_limits(pool, loc["thresholds"], loc["tolerance"])
@@ -273,9 +303,15 @@ def compute_branch(inputs: dict, key: str, code: dict) -> dict:
         loss, beyond = None, []
         if inputs.get("loss"):
             # issue 21: where stability is lost, and the attractor at factors of that P (continuation)
-            loss = br.locate_loss()
+            try:
+                loss = br.locate_loss()
+                cap.mark()  # the search's probes are no case: their lines count for the branch only
+            except Exception as e:  # the sweep's cases stay results; the report says why no P_c
+                loss = {"P_c": None, "message": f"loss of stability not located: {type(e).__name__}: {e}"
+                                                .replace("\n", " ")[:500],
+                        "traceback": traceback.format_exc().strip().splitlines()[-12:]}
             if loss["P_c"] is not None:
-                beyond = [br.refine(f * loss["P_c"], theory=True) for f in inputs["loss"]["factors"]]
+                beyond = [marked(br.refine(f * loss["P_c"], theory=True)) for f in inputs["loss"]["factors"]]
             loss["factors"] = inputs["loss"]["factors"]
         listing = []
         own = inputs.get("own_P")
@@ -295,7 +331,9 @@ def compute_branch(inputs: dict, key: str, code: dict) -> dict:
             _fill(rec, res, sw, theory)
             rec["branch"] = {"key": key, "id": bid, "role": role, "path": res.path}
             rec["worker_wall_s"] = res.wall_time_s
+            rec["solver_warnings"] = marks.get(id(res), {})
             rec["finished_at"] = time.time()
+            said.append((ck, {"alpha_deg": sw.alpha_deg, "P": sw.P}, rec["solver_warnings"]))
             rec, text = _checksummed_case(clean(rec))
             cases.append(rec)
             texts.append(text)
@@ -327,6 +365,10 @@ def compute_branch(inputs: dict, key: str, code: dict) -> dict:
         brec["result"] = {"cases": [{"key": c["key"], "checksum": c["checksum"], "role": "grid", "P": None,
                                      "status": ERROR, "path": None} for c in cases],
                           "cross_check": None, "located": None}
+    finally:
+        stack.close()
+    brec["solver_warnings"] = dict(cap.kinds)  # the whole branch's, the loss search's probes included
+    _say_warnings(said)
     brec["worker_wall_s"] = time.perf_counter() - t0
     brec["worker_cpu_s"] = time.process_time() - c0  # the branch's cases included
     brec["finished_at"] = time.time()

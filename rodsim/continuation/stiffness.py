@@ -93,37 +93,60 @@ class Branch:
     def locate_loss(self, tol: float = LOSS_TOL, step: float = LOSS_STEP, max_steps: int = 40) -> dict:
         """Where stability is lost: the bracket ``(P_stable, P_unstable)`` of the rightmost eigenvalue's real part
         through 0, from the largest stable case upwards in factors ``step``, then bisected in log P to ``tol``
-        (base level only, no attractor). ``{"P_c": ..., "bracket": [a, b], "probes": n}`` or ``{"P_c": None, ...}``."""
+        (base level only, no attractor). ``{"P_c": ..., "bracket": [a, b], "probes": n}`` or ``{"P_c": None, ...}``.
+
+        A probe whose steady state cannot be computed (no stability verdict: Newton from the neighbours and IDA
+        from the rigid helix both failed) is not stepped past: the search bisects between the last stable case
+        and it, so an unstable case found there still brackets ``P_c`` from below. When no unstable case is
+        found the result is ``{"P_c": None, "lost": [a, b], ...}``: stable at ``a``, the steady state not
+        computable at ``b`` (``b / a <= 1 + tol``), ``lost_message`` the solver's words at ``b``.
+        """
         nu = dataclasses.replace(self.numerics, extrapolate=False, attractor="off")
 
-        def unstable(P):
+        def probe(P):
+            """``True`` (unstable), ``False`` (stable) or the message of a steady state not computed."""
             r = self.probe(P, nu)
-            st = r.stability or {}
-            if st.get("verdict") not in (STABLE, UNSTABLE):
-                raise RuntimeError(f"stability at P = {P:.4g}: {r.status}: {r.message}")
-            return st["verdict"] == UNSTABLE, st.get("growth_rate")
+            verdict = (r.stability or {}).get("verdict")
+            if verdict in (STABLE, UNSTABLE):
+                return verdict == UNSTABLE
+            return f"{r.status}: {r.message}".replace("\n", " ")[:300]
 
         stable = [r.P for r in self.results if r.status == STEADY]
         if not stable:
             return {"P_c": None, "bracket": None, "probes": 0, "message": "no stable case to start from"}
         a, n = max(stable), 0
-        b = None
+        b = lost = None  # the first unstable P; the lowest P found not computable above a, and why
         while n < max_steps:
-            P = a * step
+            P = a * step if lost is None else math.sqrt(a * lost[0])
+            if lost is not None and lost[0] / a <= 1.0 + tol:
+                break
             n += 1
-            if unstable(P)[0]:
+            v = probe(P)
+            if v is True:
                 b = P
                 break
-            a = P
+            if v is False:
+                a = P
+            else:
+                lost = (P, v)
+        if b is None and lost is not None:
+            return {"P_c": None, "bracket": [a, None], "lost": [a, lost[0]], "probes": n, "lost_message": lost[1],
+                    "message": f"stable at P = {a:.4g}; the steady state is not computable at P = {lost[0]:.4g} "
+                               f"(the branch is lost before its stability is)"}
         if b is None:
             return {"P_c": None, "bracket": [a, None], "probes": n, "message": f"still stable at P = {a:.4g}"}
         while b / a > 1.0 + tol:
             m = math.sqrt(a * b)
             n += 1
-            if unstable(m)[0]:
+            v = probe(m)
+            if v is True:
                 b = m
-            else:
+            elif v is False:
                 a = m
+            else:  # not computable inside the bracket: P_c is not bracketed any closer than (a, b)
+                return {"P_c": math.sqrt(a * b), "bracket": [a, b], "probes": n,
+                        "message": f"bracket not refined below {b / a - 1:.2g}: the steady state is not "
+                                   f"computable at P = {m:.4g} ({v[:200]})"}
         return {"P_c": math.sqrt(a * b), "bracket": [a, b], "probes": n, "message": ""}
 
 

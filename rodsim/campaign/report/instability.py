@@ -65,6 +65,20 @@ def instability_rows(campaign, records: dict) -> list[dict]:
     return rows
 
 
+def _unlocated(campaign, records: dict) -> list:
+    """``(group, alpha_deg, message)`` of each branch whose loss search found no ``P_c`` (e.g. the steady branch
+    lost before its stability: :meth:`rodsim.continuation.Branch.locate_loss`)."""
+    from .. import analysis as an
+
+    out = []
+    for b, brec in an.branch_records(campaign, records):
+        loss = ((brec or {}).get("result") or {}).get("loss")
+        if loss and loss.get("P_c") is None:
+            sw = (brec.get("inputs") or {}).get("swimmer") or {}
+            out.append((b.meta.get("group"), _f(sw.get("alpha_deg")), (loss.get("message") or "")[:300]))
+    return sorted(out, key=lambda t: (str(t[0]), t[1]))
+
+
 def section(rows, *, records, campaign, out=None) -> Section:
     """The ``## Past the loss of stability`` section and its figures."""
     sec = Section()
@@ -99,7 +113,10 @@ def section(rows, *, records, campaign, out=None) -> Section:
     for r in bad:
         L.append(f"* {r['group']}, alpha = {_g(r['alpha_deg'], 'g')} deg, P = {_g(r['P'])}: {r['attractor'] or r['status']}: "
                  f"{r['message']}")
-    if bad:
+    unlocated = _unlocated(campaign, records)
+    for g, alpha, msg in unlocated:
+        L.append(f"* {g}, alpha = {_g(alpha, 'g')} deg: P_c not located: {msg}")
+    if bad or unlocated:
         L.append("")
     groups = sorted({r["group"] for r in data})
     for g in groups:
