@@ -17,6 +17,8 @@ def register(subparsers):
     p.add_argument("--export", metavar="DIR", help="write VTK shapes to DIR")
     p.add_argument("--transient", action="store_true", help="with --export: also the transient time series")
     p.add_argument("--amplify", type=float, default=1.0, help="displacement amplification in exported shapes")
+    p.add_argument("--quiet", action="store_true",
+                   help="SUNDIALS' own warning lines counted, one line on stderr instead of each")
     return handle
 
 
@@ -26,13 +28,17 @@ def handle(args) -> int:
     an export that cannot be written (disk full, read-only) ends with one line and status 3."""
     from .. import solve, vtu
     from ..atomic import batch
+    from ..solverlog import captured, summary
 
     swimmer, numerics = case_from_args(args, transient=bool(args.transient))
     if args.export:
         vtu.check_target(args.export)
         check_amplify(args.amplify)
     with stdout_to_stderr(args.json):  # --json: stdout carries the one JSON object only
-        res = solve.run(swimmer, numerics, transient_samples=60 if args.transient else 0)
+        with captured(bool(getattr(args, "quiet", False))) as cap:
+            res = solve.run(swimmer, numerics, transient_samples=60 if args.transient else 0)
+        if cap.kinds:
+            print(f"rodsim run: SUNDIALS printed {summary(cap.kinds)}, not shown (--quiet)", file=sys.stderr)
         if args.export and res.x is None:
             print(f"rodsim run: no shape to export ({res.status}: {res.message})", file=sys.stderr)
         elif args.export:

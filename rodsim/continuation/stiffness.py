@@ -90,49 +90,54 @@ class Branch:
         finally:
             self.numerics = keep
 
-    def locate_loss(self, tol: float = LOSS_TOL, step: float = LOSS_STEP, max_steps: int = 40) -> dict:
+    def locate_loss(self, tol: float = LOSS_TOL, step: float = LOSS_STEP, max_steps: int = 120) -> dict:
         """Where stability is lost: the bracket ``(P_stable, P_unstable)`` of the rightmost eigenvalue's real part
         through 0, from the largest stable case upwards in factors ``step``, then bisected in log P to ``tol``
         (base level only, no attractor). ``{"P_c": ..., "bracket": [a, b], "probes": n}`` or ``{"P_c": None, ...}``.
 
-        A probe whose steady state cannot be computed (no stability verdict: Newton from the neighbours and IDA
-        from the rigid helix both failed) is not stepped past: the search bisects between the last stable case
-        and it, so an unstable case found there still brackets ``P_c`` from below. When no unstable case is
-        found the result is ``{"P_c": None, "lost": [a, b], ...}``: stable at ``a``, the steady state not
-        computable at ``b`` (``b / a <= 1 + tol``), ``lost_message`` the solver's words at ``b``.
+        The search follows the branch: a probe that continuation could not reach (Newton from the neighbours
+        failed; IDA from the rigid helix may then find a steady state of another branch, or none) is not stepped
+        past. The step from the last stable case is halved instead, and grows back (x 1.5) after a success. When it
+        fails at a step below ``tol`` the branch is lost there before its stability is (a fold of the steady
+        branch, or a state the steady engine cannot compute): ``{"P_c": None, "lost": [a, b], "lost_message":
+        ..., ...}``, continuation stable at ``a``, not at ``b`` (``b / a <= 1 + tol``).
         """
         nu = dataclasses.replace(self.numerics, extrapolate=False, attractor="off")
 
         def probe(P):
-            """``True`` (unstable), ``False`` (stable) or the message of a steady state not computed."""
+            """``True`` (unstable), ``False`` (stable, by continuation) or why the branch was not followed."""
             r = self.probe(P, nu)
             verdict = (r.stability or {}).get("verdict")
-            if verdict in (STABLE, UNSTABLE):
-                return verdict == UNSTABLE
-            return f"{r.status}: {r.message}".replace("\n", " ")[:300]
+            if verdict == UNSTABLE:
+                return True
+            if verdict == STABLE and r.path == PATH_CONTINUATION:
+                return False
+            why = f"{r.status}: {r.message}" if verdict is None else f"path {r.path}, {verdict}: {r.message}"
+            return "continuation failed; " + why.replace("\n", " ")[:300]
 
         stable = [r.P for r in self.results if r.status == STEADY]
         if not stable:
             return {"P_c": None, "bracket": None, "probes": 0, "message": "no stable case to start from"}
         a, n = max(stable), 0
-        b = lost = None  # the first unstable P; the lowest P found not computable above a, and why
+        b = None
+        h = h_max = math.log(step)  # the step in log P
+        h_min = math.log1p(tol)
         while n < max_steps:
-            P = a * step if lost is None else math.sqrt(a * lost[0])
-            if lost is not None and lost[0] / a <= 1.0 + tol:
-                break
+            P = a * math.exp(h)
             n += 1
             v = probe(P)
             if v is True:
                 b = P
                 break
             if v is False:
-                a = P
+                a, h = P, min(h_max, 1.5 * h)
+            elif h <= h_min:
+                return {"P_c": None, "bracket": [a, None], "lost": [a, P], "probes": n, "lost_message": v,
+                        "message": f"stable at P = {a:.4g} by continuation, the branch not followed to P = {P:.4g} "
+                                   f"(lost before its stability is: a fold, or a state the steady engine cannot "
+                                   f"compute)"}
             else:
-                lost = (P, v)
-        if b is None and lost is not None:
-            return {"P_c": None, "bracket": [a, None], "lost": [a, lost[0]], "probes": n, "lost_message": lost[1],
-                    "message": f"stable at P = {a:.4g}; the steady state is not computable at P = {lost[0]:.4g} "
-                               f"(the branch is lost before its stability is)"}
+                h = max(h_min, 0.5 * h)
         if b is None:
             return {"P_c": None, "bracket": [a, None], "probes": n, "message": f"still stable at P = {a:.4g}"}
         while b / a > 1.0 + tol:
@@ -143,10 +148,9 @@ class Branch:
                 b = m
             elif v is False:
                 a = m
-            else:  # not computable inside the bracket: P_c is not bracketed any closer than (a, b)
+            else:  # not followed inside the bracket: P_c is not bracketed any closer than (a, b)
                 return {"P_c": math.sqrt(a * b), "bracket": [a, b], "probes": n,
-                        "message": f"bracket not refined below {b / a - 1:.2g}: the steady state is not "
-                                   f"computable at P = {m:.4g} ({v[:200]})"}
+                        "message": f"bracket not refined below {b / a - 1:.2g}: {v[:200]} at P = {m:.4g}"}
         return {"P_c": math.sqrt(a * b), "bracket": [a, b], "probes": n, "message": ""}
 
 

@@ -1,0 +1,123 @@
+"""SUNDIALS' own lines on fd 2 (issue 21): counted into the record, one line on stderr instead of hundreds.
+
+The lines below are the C library's formats, copied from a campaign's stderr (SUNDIALS 7.9 logger; the
+scikit-sundae error handler). They are written at the file-descriptor level (``os.write`` and the C
+library's ``fputs(..., stderr)``), as IDA writes them, so the capture is tested where it matters.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import sys
+
+import pytest
+
+from rodsim.solverlog import captured, count_lines, summary
+
+PERF = ("[WARNING][rank 0][/home/conda/feedstock_root/build_artifacts/bld/rattler-build_sundials_1788504288/work/"
+        "sundials/src/ida/ida_ls.c:1687][idaLsPerf] Warning: at t = 0.198842624694862, poor iterative algorithm "
+        "performance. Nonlinear convergence failure rate is 3.\n")
+HANDLER = ("\n[IDAHandleFailure, Error: -4] At t = 0.0170194861834588 and h = 4.67482408692017e-10, the corrector "
+           "convergence failed repeatedly or with |h| = hmin.\n\n")
+
+
+def _c_stderr(text: str) -> None:
+    """``fputs(text, stderr); fflush(stderr)`` in the C library, as SUNDIALS' logger writes."""
+    libc = ctypes.CDLL(None)
+    stderr = ctypes.c_void_p.in_dll(libc, "stderr")
+    libc.fputs(text.encode(), stderr)
+    libc.fflush(stderr)
+
+
+def test_count_lines_by_kind_keeps_other_lines():
+    kinds, other = count_lines(PERF * 3 + HANDLER + "a Python warning\n")
+    assert kinds == {"idaLsPerf": 3, "IDAHandleFailure": 1} and other == "a Python warning\n"
+    assert summary(kinds) == "4 lines (idaLsPerf 3, IDAHandleFailure 1)"
+
+
+def test_captured_counts_c_writes_per_mark_and_passes_the_rest_through(capfd):
+    with captured() as cap:
+        _c_stderr(PERF)
+        os.write(2, PERF.encode())
+        print(HANDLER)  # scikit-sundae's handler prints with Python's print (stdout)
+        first = cap.mark()
+        print("kept", file=sys.stderr)
+        _c_stderr(PERF + "[ERROR][rank 0][/x/ida.c:1][IDASolve] t = 1: bad\n")
+        second = cap.mark()
+        _c_stderr("no newline yet")
+    out, err = capfd.readouterr()
+    assert first == {"idaLsPerf": 2, "IDAHandleFailure": 1} and second == {"idaLsPerf": 1, "IDASolve": 1}
+    assert dict(cap.kinds) == {"idaLsPerf": 3, "IDAHandleFailure": 1, "IDASolve": 1}
+    assert out == "" and err == "kept\nno newline yet"  # nothing of the solver's, the rest after the block
+    os.write(2, b"after\n")  # fd 2 is the terminal's again
+    assert capfd.readouterr().err == "after\n"
+
+
+def test_captured_disabled_or_nested_changes_nothing(capfd):
+    with captured(False) as cap:
+        os.write(2, PERF.encode())
+    assert not cap.active and cap.mark() == {} and capfd.readouterr().err == PERF
+    with captured() as outer:
+        with captured() as inner:  # the process's fd 2 is taken: the outer capture counts
+            os.write(2, PERF.encode())
+        assert not inner.active
+    assert dict(outer.kinds) == {"idaLsPerf": 1} and capfd.readouterr().err == ""
+
+
+def test_captured_restores_fd2_when_the_block_raises(capfd):
+    with pytest.raises(RuntimeError), captured():
+        os.write(2, PERF.encode())
+        raise RuntimeError("inside IDA")
+    os.write(2, b"after\n")
+    assert capfd.readouterr().err == "after\n"
+
+
+def test_campaign_case_records_the_count_and_prints_one_line(monkeypatch, capfd):
+    """A case whose solver prints (the real solve, with SUNDIALS-format lines written on fd 2 around it):
+    the record's ``solver_warnings`` has the count, stderr has one line naming it."""
+    import rodsim.solve
+    from rodsim.campaign.definition import parse_campaign
+    from rodsim.campaign.store import code_version
+    from rodsim.campaign.worker import compute_case
+
+    real = rodsim.solve.run
+
+    def printing_run(*a, **k):
+        _c_stderr(PERF * 5)
+        res = real(*a, **k)
+        print(HANDLER)
+        return res
+
+    camp = parse_campaign({"group": [{"preset": "abf", "numerics": {"nodes": 34}, "sweep": {"alpha_deg": [45.0]}}]})
+    c = camp.cases[0]
+    monkeypatch.setattr(rodsim.solve, "run", printing_run)
+    rec = compute_case(c.inputs, "k" * 24, code_version(refresh=True))
+    json.dumps(rec, allow_nan=False)
+    assert rec["status"] == "steady" and rec["solver_warnings"] == {"idaLsPerf": 5, "IDAHandleFailure": 1}
+    out, err = capfd.readouterr()
+    lines = err.splitlines()
+    assert len(lines) == 1 and "6 lines (idaLsPerf 5, IDAHandleFailure 1)" in lines[0] and "solver_warnings" in lines[0]
+    monkeypatch.setattr(rodsim.solve, "run", real)
+    rec = compute_case(c.inputs, "k" * 24, code_version())
+    assert rec["solver_warnings"] == {} and capfd.readouterr().err == ""
+
+
+def test_run_quiet_counts_them_in_one_line(monkeypatch, capfd):
+    import rodsim.solve
+    from rodsim.cli import main
+
+    real = rodsim.solve.run
+
+    def printing_run(*a, **k):
+        _c_stderr(PERF * 4)
+        return real(*a, **k)
+
+    monkeypatch.setattr(rodsim.solve, "run", printing_run)
+    assert main(["run", "--json", "--quiet", "--set", "numerics.nodes=34"]) == 0
+    out, err = capfd.readouterr()
+    assert "U" in json.loads(out)
+    assert err.splitlines() == ["rodsim run: SUNDIALS printed 4 lines (idaLsPerf 4), not shown (--quiet)"]
+    assert main(["run", "--json", "--set", "numerics.nodes=34"]) == 0  # without --quiet: all of them shown
+    assert capfd.readouterr().err.count("idaLsPerf") == 4
