@@ -49,11 +49,13 @@ from ..params import Numerics, Swimmer
 from ..result import Result
 from ..status import PATH_CONTINUATION, PERIODIC, STABLE, STEADY, UNSTABLE
 
-__all__ = ["follow_stiffness", "Branch", "LOSS_TOL", "LOSS_STEP"]
+__all__ = ["follow_stiffness", "Branch", "LOSS_TOL", "LOSS_STEP", "LOSS_JUMPS"]
 
 #: the loss of stability is bracketed by cases LOSS_STEP apart in P, then bisected to a bracket ratio 1 + LOSS_TOL
 LOSS_STEP = 1.25
 LOSS_TOL = 0.01
+#: the loss search follows on past at most this many folds of the steady branch (Branch.locate_loss)
+LOSS_JUMPS = 2
 
 
 @dataclass
@@ -98,60 +100,88 @@ class Branch:
         The search follows the branch: a probe that continuation could not reach (Newton from the neighbours
         failed; IDA from the rigid helix may then find a steady state of another branch, or none) is not stepped
         past. The step from the last stable case is halved instead, and grows back (x 1.5) after a success. When it
-        fails at a step below ``tol`` the branch is lost there before its stability is (a fold of the steady
-        branch, or a state the steady engine cannot compute): ``{"P_c": None, "lost": [a, b], "lost_message":
-        ..., ...}``, continuation stable at ``a``, not at ``b`` (``b / a <= 1 + tol``).
+        fails at a step below ``tol`` the followed branch ends there (a fold: a real eigenvalue through 0, or a
+        state the steady engine cannot compute). If IDA from the rigid helix found a stable steady state there,
+        the rod jumps to it: that state (its levels, by IDA) becomes the branch the search follows on (at most
+        :data:`LOSS_JUMPS` times), and the result lists each jump in ``folds`` (``lost`` = [a, b], ``U`` before
+        and after [m/s]). Otherwise ``{"P_c": None, "lost": [a, b], "lost_message": ..., ...}``: continuation
+        stable at ``a``, not at ``b`` (``b / a <= 1 + tol``).
         """
         nu = dataclasses.replace(self.numerics, extrapolate=False, attractor="off")
 
         def probe(P):
-            """``True`` (unstable), ``False`` (stable, by continuation) or why the branch was not followed."""
+            """``(True | False | why the branch was not followed, the result)``: unstable, stable by continuation."""
             r = self.probe(P, nu)
             verdict = (r.stability or {}).get("verdict")
             if verdict == UNSTABLE:
-                return True
+                return True, r
             if verdict == STABLE and r.path == PATH_CONTINUATION:
-                return False
+                return False, r
             why = f"{r.status}: {r.message}" if verdict is None else f"path {r.path}, {verdict}: {r.message}"
-            return "continuation failed; " + why.replace("\n", " ")[:300]
+            return "continuation failed; " + why.replace("\n", " ")[:300], r
 
-        stable = [r.P for r in self.results if r.status == STEADY]
+        stable = [r for r in self.results if r.status == STEADY]
         if not stable:
             return {"P_c": None, "bracket": None, "probes": 0, "message": "no stable case to start from"}
-        a, n = max(stable), 0
+        last = max(stable, key=lambda r: r.P)
+        a, U_a, n = last.P, last.U, 0
         b = None
+        folds = []
         h = h_max = math.log(step)  # the step in log P
         h_min = math.log1p(tol)
         while n < max_steps:
             P = a * math.exp(h)
             n += 1
-            v = probe(P)
+            v, r = probe(P)
             if v is True:
                 b = P
                 break
             if v is False:
-                a, h = P, min(h_max, 1.5 * h)
-            elif h <= h_min:
+                a, U_a, h = P, r.U, min(h_max, 1.5 * h)
+            elif h > h_min:
+                h = max(h_min, 0.5 * h)
+            elif (r.stability or {}).get("verdict") == STABLE and len(folds) < LOSS_JUMPS and self._jump(P, nu):
+                folds.append({"lost": [a, P], "U": [U_a, r.U],
+                              "message": f"the steady branch ends between P = {a:.4g} and {P:.4g}; IDA from the "
+                                         f"rigid helix finds another stable steady state there (U {U_a:.4g} -> "
+                                         f"{r.U:.4g} m/s), followed on"})
+                a, U_a, h = P, r.U, h_max
+            else:
                 return {"P_c": None, "bracket": [a, None], "lost": [a, P], "probes": n, "lost_message": v,
+                        "folds": folds,
                         "message": f"stable at P = {a:.4g} by continuation, the branch not followed to P = {P:.4g} "
                                    f"(lost before its stability is: a fold, or a state the steady engine cannot "
                                    f"compute)"}
-            else:
-                h = max(h_min, 0.5 * h)
         if b is None:
-            return {"P_c": None, "bracket": [a, None], "probes": n, "message": f"still stable at P = {a:.4g}"}
+            return {"P_c": None, "bracket": [a, None], "probes": n, "folds": folds,
+                    "message": f"still stable at P = {a:.4g}"}
         while b / a > 1.0 + tol:
             m = math.sqrt(a * b)
             n += 1
-            v = probe(m)
+            v, _ = probe(m)
             if v is True:
                 b = m
             elif v is False:
                 a = m
             else:  # not followed inside the bracket: P_c is not bracketed any closer than (a, b)
-                return {"P_c": math.sqrt(a * b), "bracket": [a, b], "probes": n,
+                return {"P_c": math.sqrt(a * b), "bracket": [a, b], "probes": n, "folds": folds,
                         "message": f"bracket not refined below {b / a - 1:.2g}: {v[:200]} at P = {m:.4g}"}
-        return {"P_c": math.sqrt(a * b), "bracket": [a, b], "probes": n, "message": ""}
+        return {"P_c": math.sqrt(a * b), "bracket": [a, b], "probes": n, "folds": folds, "message": ""}
+
+    def _jump(self, P: float, numerics: Numerics) -> bool:
+        """Follow on from the steady state at ``P`` by IDA from the rigid helix (past a fold): its levels'
+        states replace those of the branch's cases above the grid, so that continuation predicts from it."""
+        keep = self.numerics
+        self.numerics = numerics
+        try:
+            _from_rigid(self, self.swimmer.with_P(P), P)
+        finally:
+            self.numerics = keep
+        if P not in self._states:
+            return False
+        grid = {r.P for r in self.results}
+        self._states = {q: v for q, v in self._states.items() if q in grid or q == P}
+        return True
 
 
 def _states(levels) -> list:

@@ -66,16 +66,21 @@ def instability_rows(campaign, records: dict) -> list[dict]:
 
 
 def _unlocated(campaign, records: dict) -> list:
-    """``(group, alpha_deg, message)`` of each branch whose loss search found no ``P_c`` (e.g. the steady branch
-    lost before its stability: :meth:`rodsim.continuation.Branch.locate_loss`)."""
+    """``(group, alpha_deg, message)``: each fold the loss search jumped past, and each branch whose search found
+    no ``P_c`` (the steady branch lost before its stability: :meth:`rodsim.continuation.Branch.locate_loss`)."""
     from .. import analysis as an
 
     out = []
     for b, brec in an.branch_records(campaign, records):
         loss = ((brec or {}).get("result") or {}).get("loss")
-        if loss and loss.get("P_c") is None:
-            sw = (brec.get("inputs") or {}).get("swimmer") or {}
-            out.append((b.meta.get("group"), _f(sw.get("alpha_deg")), (loss.get("message") or "")[:300]))
+        if not loss:
+            continue
+        sw = (brec.get("inputs") or {}).get("swimmer") or {}
+        g, alpha = b.meta.get("group"), _f(sw.get("alpha_deg"))
+        for fold in loss.get("folds") or []:
+            out.append((g, alpha, f"fold: {fold.get('message', '')}"[:300]))
+        if loss.get("P_c") is None:
+            out.append((g, alpha, f"P_c not located: {loss.get('message') or ''}"[:300]))
     return sorted(out, key=lambda t: (str(t[0]), t[1]))
 
 
@@ -115,7 +120,7 @@ def section(rows, *, records, campaign, out=None) -> Section:
                  f"{r['message']}")
     unlocated = _unlocated(campaign, records)
     for g, alpha, msg in unlocated:
-        L.append(f"* {g}, alpha = {_g(alpha, 'g')} deg: P_c not located: {msg}")
+        L.append(f"* {g}, alpha = {_g(alpha, 'g')} deg: {msg}")
     if bad or unlocated:
         L.append("")
     groups = sorted({r["group"] for r in data})
