@@ -1,13 +1,16 @@
 """What the SUNDIALS C library prints during a computation, counted instead of flooding the terminal.
 
 IDA writes its warnings (``[WARNING][rank 0][.../ida_ls.c:1687][idaLsPerf] Warning: at t = ..., poor
-iterative algorithm performance ...``) through SUNDIALS' logger straight to file descriptor 2, by the hundred
-in a long attractor search; scikit-sundae prints IDA's errors (``[IDAHandleFailure, Error: -4] At t = ...``)
-with Python's ``print``. Neither goes through Python's :mod:`warnings`. :func:`captured` points fd 2 (and
-``sys.stdout``) at a temporary file around a computation, counts those lines by kind (the SUNDIALS function
-that printed them) and writes every other line back where it was going. A regular file, not a pipe: the C
-library writes while holding the GIL, so a pipe drained by a Python thread could fill and deadlock. A crash
-inside the C library still reaches the real stderr: :mod:`faulthandler` writes there while the capture lasts.
+iterative algorithm performance ...``) through SUNDIALS' logger with the C library's stdio, by the hundred in a
+long attractor search: measured with scikit-sundae 1.2.0 (SUNDIALS 7.9), on **stdout** (fd 1, block-buffered
+when it is not a terminal), not stderr; scikit-sundae prints IDA's errors (``[IDAHandleFailure, Error: -4] At t
+= ...``) with Python's ``print``. Neither goes through Python's :mod:`warnings`, and scikit-sundae exposes no
+logger level. :func:`captured` points fd 1, fd 2 and ``sys.stdout`` at a temporary file around a computation
+(flushing the C library's buffers before, at each :meth:`Capture.mark` and after), counts those lines by kind
+(the SUNDIALS function that printed them) and writes every other line to the real stderr when the block ends.
+A regular file, not a pipe: the C library writes while holding the GIL, so a pipe drained by a Python thread
+could fill and deadlock. A crash inside the C library still reaches the real stderr: :mod:`faulthandler`
+writes there while the capture lasts.
 """
 
 from __future__ import annotations
@@ -28,7 +31,18 @@ __all__ = ["captured", "Capture", "count_lines", "summary"]
 _LOGGER = re.compile(r"^\[(WARNING|ERROR|INFO|DEBUG)\]\[rank [^\]]*\]\[[^\]]*\]\[([A-Za-z_][A-Za-z0-9_]*)\]")
 # scikit-sundae's error handler: [function, Error: code] text
 _HANDLER = re.compile(r"^\[([A-Za-z_][A-Za-z0-9_]*), Error: -?\d+\]")
-_LOCK = threading.Lock()  # one capture per process: fd 2 is the process's, not a thread's
+_LOCK = threading.Lock()  # one capture per process: fds 1 and 2 are the process's, not a thread's
+
+
+def _flush() -> None:
+    """Python's and the C library's output buffers written out (``fflush(NULL)``)."""
+    for s in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            s.flush()
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
 
 
 def count_lines(text: str) -> tuple[Counter, str]:
@@ -64,9 +78,7 @@ class Capture:
 
     def _read(self, whole: bool) -> str:
         """The new text of the file and of the captured stdout, up to the last complete line unless ``whole``."""
-        for s in (sys.stdout, sys.stderr):
-            with contextlib.suppress(Exception):
-                s.flush()
+        _flush()
         size = os.fstat(self._fd).st_size
         raw = os.pread(self._fd, size - self._pos, self._pos) if size > self._pos else b""
         cut = len(raw) if whole else raw.rfind(b"\n") + 1  # a partial last line waits for the next read
@@ -96,27 +108,27 @@ class Capture:
 
 @contextlib.contextmanager
 def captured(enabled: bool = True):
-    """Fd 2 and ``sys.stdout`` into a temporary file around the block; yields a :class:`Capture`.
+    """Fds 1 and 2 and ``sys.stdout`` into a temporary file around the block; yields a :class:`Capture`.
 
     On exit the lines that are not the solver's go to the real stderr (Python's own warnings and messages
-    are kept, only later). Nested or concurrent use in one process (another thread capturing already), or
-    ``enabled=False``, yields an inactive capture that counts nothing and changes nothing.
+    are kept, only later; what the block printed on stdout too). Nested or concurrent use in one process
+    (another thread capturing already), or ``enabled=False``, yields an inactive capture that counts nothing
+    and changes nothing. Restoring never raises.
     """
     if not enabled or not _LOCK.acquire(blocking=False):
         yield Capture(None, None)
         return
-    saved = tmp = real = cap = None
-    fh_on = False
+    saved, tmp, cap, real_fd, fh_on = {}, None, None, None, False
     try:
-        for s in (sys.stdout, sys.stderr):
-            with contextlib.suppress(Exception):
-                s.flush()
+        _flush()
         tmp = tempfile.TemporaryFile()
-        saved = os.dup(2)
-        real = os.fdopen(os.dup(saved), "w", closefd=True)
+        for fd in (1, 2):
+            saved[fd] = os.dup(fd)
+        real_fd = os.dup(saved[2])
         fh_on = faulthandler.is_enabled()
-        faulthandler.enable(file=real)  # a crash in the C library: its traceback on the real stderr
-        os.dup2(tmp.fileno(), 2)
+        faulthandler.enable(file=real_fd)  # a crash in the C library: its traceback on the real stderr
+        for fd in (1, 2):
+            os.dup2(tmp.fileno(), fd)
         buf = io.StringIO()
         cap = Capture(tmp.fileno(), buf)
         with contextlib.redirect_stdout(buf):
@@ -126,19 +138,23 @@ def captured(enabled: bool = True):
                 with contextlib.suppress(Exception):
                     cap._finish()
     finally:
+        _flush()
+        for fd, keep in saved.items():
+            with contextlib.suppress(Exception):
+                os.dup2(keep, fd)
+            with contextlib.suppress(Exception):
+                os.close(keep)
         with contextlib.suppress(Exception):
-            sys.stderr.flush()
-        if saved is not None:
-            os.dup2(saved, 2)
-            os.close(saved)
             if fh_on:
-                faulthandler.enable(file=sys.stderr)
+                faulthandler.enable(file=2)  # fd 2 is the real stderr again (sys.stderr may have no fd)
             else:
                 faulthandler.disable()
-        if real is not None:
-            real.close()
+        if real_fd is not None:
+            with contextlib.suppress(Exception):
+                os.close(real_fd)
         if tmp is not None:
-            tmp.close()
+            with contextlib.suppress(Exception):
+                tmp.close()
         _LOCK.release()
         if cap is not None and cap.other:
             with contextlib.suppress(Exception):

@@ -1,8 +1,9 @@
 """SUNDIALS' own lines on fd 2 (issue 21): counted into the record, one line on stderr instead of hundreds.
 
-The lines below are the C library's formats, copied from a campaign's stderr (SUNDIALS 7.9 logger; the
-scikit-sundae error handler). They are written at the file-descriptor level (``os.write`` and the C
-library's ``fputs(..., stderr)``), as IDA writes them, so the capture is tested where it matters.
+The lines below are the C library's formats, copied from a campaign's output (SUNDIALS 7.9 logger; the
+scikit-sundae error handler). They are written at the file-descriptor level (``os.write``, the C library's
+``fputs`` to stderr and, buffered, to stdout, as IDA's logger writes them), so the capture is tested where it
+matters.
 """
 
 from __future__ import annotations
@@ -31,6 +32,14 @@ def _c_stderr(text: str) -> None:
     libc.fflush(stderr)
 
 
+def _c_stdout_buffered(text: str) -> None:
+    """``fputs(text, stdout)`` without a flush: SUNDIALS 7.9's logger writes its warnings to the C library's
+    stdout (measured: a campaign run's 1248 ``idaLsPerf`` lines were on its stdout), block-buffered off a terminal."""
+    libc = ctypes.CDLL(None)
+    stdout = ctypes.c_void_p.in_dll(libc, "stdout")
+    libc.fputs(text.encode(), stdout)
+
+
 def test_count_lines_by_kind_keeps_other_lines():
     kinds, other = count_lines(PERF * 3 + HANDLER + "a Python warning\n")
     assert kinds == {"idaLsPerf": 3, "IDAHandleFailure": 1} and other == "a Python warning\n"
@@ -53,6 +62,13 @@ def test_captured_counts_c_writes_per_mark_and_passes_the_rest_through(capfd):
     assert out == "" and err == "kept\nno newline yet"  # nothing of the solver's, the rest after the block
     os.write(2, b"after\n")  # fd 2 is the terminal's again
     assert capfd.readouterr().err == "after\n"
+
+
+def test_captured_counts_the_c_librarys_buffered_stdout_too(capfd):
+    with captured() as cap:
+        _c_stdout_buffered(PERF * 3)  # still in the C library's buffer when the block ends
+    out, err = capfd.readouterr()
+    assert dict(cap.kinds) == {"idaLsPerf": 3} and out == "" and err == ""
 
 
 def test_captured_disabled_or_nested_changes_nothing(capfd):
