@@ -137,3 +137,25 @@ def test_run_quiet_counts_them_in_one_line(monkeypatch, capfd):
     assert err.splitlines() == ["rodsim run: SUNDIALS printed 4 lines (idaLsPerf 4), not shown (--quiet)"]
     assert main(["run", "--json", "--set", "numerics.nodes=34"]) == 0  # without --quiet: all of them shown
     assert capfd.readouterr().err.count("idaLsPerf") == 4
+
+
+@pytest.mark.slow
+def test_a_case_known_to_print_them_has_its_count_in_the_record(capfd):
+    """The held rotating helix at 2 P_c (campaign ``instability``'s set-up, 12 per turn; its attractor search
+    printed 20 ``idaLsPerf`` lines in 150 s at load 2.5): the count is in the record, stdout holds nothing of
+    it, stderr one line."""
+    import rodsim
+    from rodsim.campaign.store import code_version
+    from rodsim.campaign.worker import compute_case
+    from rodsim.params import Numerics
+
+    sw = rodsim.preset("abf", mode="rotation", translation="held", head_radius=0.0,
+                       rotation_rate=1000.0).with_P(2 * 12438.852)
+    nu = Numerics(intervals_per_turn=12, levels=2, wall_time_max=120.0, attractor_wall_time_max=150.0)
+    rec = compute_case({"swimmer": sw.to_dict(), "numerics": nu.to_dict(), "theory_only": False}, "h" * 24,
+                       code_version(refresh=True))
+    out, err = capfd.readouterr()
+    n = rec["solver_warnings"].get("idaLsPerf", 0)
+    assert n > 0 and out == ""
+    assert err.splitlines() == [f"rodsim: case hhhhhhhhhhhh (alpha_deg = 45): SUNDIALS printed {n} lines "
+                                f"(idaLsPerf {n}); counted in the record's solver_warnings"]
