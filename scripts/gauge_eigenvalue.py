@@ -5,9 +5,12 @@ to first order, so that eigenvalue is the one of the DAE with the spin whatever 
 gauge it is the code's own. With the spin in the twist drag the two agree (to the last edge's ghost-rate
 extrapolation); without it they differ where the steady edges are turned far from rest (docs/attractor.md 2.9,
 4.3: abf free at 75 deg, whose steady edges turn 142-146 deg near P_c). The steady state is continued in P from
-far below, at one level (the base level's nodes):
+far below in ``--steps`` geometric steps (and through every target), at one level (the base level's nodes):
 
-    PYTHONPATH=. python scripts/gauge_eigenvalue.py --case abf-free --alpha 75 --intervals-per-turn 12 --P 28.3 29.3
+    PYTHONPATH=. python scripts/gauge_eigenvalue.py --case abf-free --alpha 75 --P 28.3 29.3
+    PYTHONPATH=. python scripts/gauge_eigenvalue.py --case rotation --steps 200 --P 11900 12047 18070 24094 28000
+
+The second is the held rotating helix's window of instability (docs/attractor.md 4.5).
 """
 
 from __future__ import annotations
@@ -35,10 +38,11 @@ def main():
     ap.add_argument("--alpha", type=float, default=None)
     ap.add_argument("--intervals-per-turn", type=int, default=12)
     ap.add_argument("--P", type=float, nargs="+", required=True)
+    ap.add_argument("--steps", type=int, default=40, help="continuation steps from the start to the largest P")
     args = ap.parse_args()
     sw0, nu, nu1 = case_setup(args.case, args.alpha, args.intervals_per_turn)
     targets = sorted(args.P)
-    path = list(np.geomspace(START[args.case], 0.9 * targets[0], 30)) + targets
+    path = sorted(set(np.geomspace(START[args.case], targets[-1], args.steps)) | set(targets))
     prev = None
     for P in path:
         d, y, st0, prev = _at(sw0, P, nu1, prev)

@@ -41,18 +41,21 @@ def _unstable_abf(P, intervals_per_turn=4):
 
 @pytest.mark.slow
 def test_an_edge_is_taken_past_170_deg_from_its_rest_tangent_and_the_run_goes_on():
-    # abf at P = 60 (34 nodes): its whirl folds the free end down; measured, the largest turn from rest at a re-base
-    # grew 166.9, 167.6, 168.3 deg over cycles 17-19 and passes 170 deg in the cycles after (30 cycles: ~50 s)
+    # abf at P = 60 (34 nodes): its whirl folds the free end down. Measured with the reference spin in the twist drag
+    # (docs/attractor.md 2.9), the largest turn from rest at a re-base: 122 deg at cycle 11 (the first re-base), 167.2
+    # over cycles 23-29, then 167.8, 168.4, 169.1, 169.7, 170.4 (cycle 34), 171.0, 171.6, 175.3 (37), 176.6 (40):
+    # 40 cycles, ~20 s. (Before the spin it passed 170 deg after cycle 19 and the test ran 30 cycles.)
     d, nu, y_star, mode, y0 = _unstable_abf(60.0)
     rest = d.ref
     seen = []
+    cycles = 40
     la = follow(d, nu, y_star, y0, sigma=mode.lam.real, period=mode.period, deadline=time.perf_counter() + 300.0,
-                rtol=1e-6, max_cycles=30, on_cycle=lambda c, g, rec: seen.append(rec.frames.rest_turn_max))
+                rtol=1e-6, max_cycles=cycles, on_cycle=lambda c, g, rec: seen.append(rec.frames.rest_turn_max))
     assert la.frames.rest_turn_max > math.radians(170.0), [math.degrees(t) for t in seen]
     assert la.frames.rest_turn_max > MAX_EDGE_TURN
     # the run is not stopped by the rod's frames nor by IDA: it spends its cycles (an orbit still converging)
     assert not la.ida_failed and "frames hold below" not in la.message, la.message
-    assert len(la.cycles) == 30, la.message
+    assert len(la.cycles) == cycles, la.message
     # the count depends on the growth jumps' schedule (measured: over 100 on i21i, 51 with i21j's Landau rule, which
     # waits after a jump): the frames re-based, and the DAE keeps its rest reference
     assert la.frames.rebases > 0 and la.ref is not rest and d.ref is rest

@@ -141,16 +141,17 @@ def test_run_quiet_counts_them_in_one_line(monkeypatch, capfd):
 
 @pytest.mark.slow
 def test_a_case_known_to_print_them_has_its_count_in_the_record(capfd):
-    """The held rotating helix at 2 P_c (campaign ``instability``'s set-up, 12 per turn; its attractor search
-    printed 20 ``idaLsPerf`` lines in 150 s at load 2.5): the count is in the record, stdout holds nothing of
-    it, stderr one line."""
+    """The held rotating helix at 1.5 P_c (campaign ``instability``'s set-up, 12 per turn; its attractor search
+    printed 92 ``idaLsPerf`` lines in 150 s at load 3): the count is in the record, stdout holds nothing of it,
+    stderr one line. (The case was 2 P_c, P = 24878, which printed 20 before the reference spin; with the spin it
+    is past the held helix's window of instability, a stable steady state: docs/attractor.md 4.5.)"""
     import rodsim
     from rodsim.campaign.store import code_version
     from rodsim.campaign.worker import compute_case
     from rodsim.params import Numerics
 
     sw = rodsim.preset("abf", mode="rotation", translation="held", head_radius=0.0,
-                       rotation_rate=1000.0).with_P(2 * 12438.852)
+                       rotation_rate=1000.0).with_P(1.5 * 12047.0)
     nu = Numerics(intervals_per_turn=12, levels=2, wall_time_max=120.0, attractor_wall_time_max=150.0)
     rec = compute_case({"swimmer": sw.to_dict(), "numerics": nu.to_dict(), "theory_only": False}, "h" * 24,
                        code_version(refresh=True))

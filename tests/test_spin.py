@@ -252,3 +252,41 @@ def test_the_rightmost_eigenvalue_is_the_same_in_the_rest_gauge_and_re_based_at_
     d.ref = rest
     assert b.growth_rate == pytest.approx(a.growth_rate, rel=tol)
     assert b.growth_frequency == pytest.approx(a.growth_frequency, rel=tol_im)
+
+
+def test_the_held_helix_whirls_in_a_window_of_P_that_closes_near_twice_its_onset():
+    """The clamped rotating helix (no head, translation held, 12 intervals per turn: 98 nodes, campaign
+    ``instability``'s set-up) followed by continuation in P = mu omega L^4/EI: stable below its Hopf point
+    (1.2047e4), unstable inside, and stable again past ~2.41e4, in the rest gauge and re-based at the steady state
+    alike. Measured, rightmost Re lambda (the DAE's units) rest / re-based: P = 11900 -0.5083 / -0.5038, 18070
+    +15.028 / +15.034, 24878 -4.3505 / -4.3729, 28000 -15.042 / -15.019; at 194 nodes the window is 1.17e4-2.33e4
+    (both ends 3% lower). Without the spin the rest gauge read +2.914 at 24878 (re-based -4.373): the window seemed
+    open there, and the campaign's former "2 P_c" case was unstable only in that gauge (docs/attractor.md 4.5).
+    The two gauges differ by the ghost edge's O(h^2) rate: 0.0045-0.024 here."""
+    from rodsim.steady import newton_steady
+    from rodsim.steady import stability as S
+    from rodsim.steady.drive import from_phys, scaled, to_phys
+
+    sw0 = rodsim.preset("abf", mode="rotation", translation="held", head_radius=0.0, rotation_rate=1000.0)
+    nu = Numerics(intervals_per_turn=12)
+    nu = dataclasses.replace(nu, intervals_per_turn=nu.per_turn(sw0), extrapolate=False)
+    nu = dataclasses.replace(nu, nodes=nu.nodes_for(sw0))
+    targets = {11900.0: -1, 18070.0: +1, 24878.0: -1, 28000.0: -1}
+    prev, seen = None, {}
+    for P in sorted(set(np.geomspace(50.0, 28000.0, 80)) | set(targets)):
+        d = SwimmerDAE(scaled(sw0, P / sw0.P), nu)
+        nr = newton_steady(d, d.initial_state() if prev is None else from_phys(d, prev), max_iter=60, reuse=False)
+        assert nr.converged, (P, nr.message)
+        prev = to_phys(d, nr.y)
+        if P in targets:
+            rest = d.ref
+            a = S.assess(d, nr.y)
+            d.ref = G.rebase(rest, d.unpack(nr.y).X)
+            b = S.assess(d, G.convert_twist(d, nr.y, rest, d.ref))
+            d.ref = rest
+            seen[P] = (a.growth_rate, b.growth_rate)
+    assert nu.nodes == 98
+    for P, sign in targets.items():
+        rest_re, based_re = seen[P]
+        assert sign * rest_re > 0.25 and sign * based_re > 0.25, seen
+        assert abs(rest_re - based_re) < 0.05, seen

@@ -60,6 +60,7 @@ def instability_rows(campaign, records: dict) -> list[dict]:
                 period=_f(res.get("period")), period_linear=_f((det.get("mode") or {}).get("period_linear")),
                 amplitude=_f(res.get("amplitude")), L=_f(sw.get("wavelength")) * _f(sw.get("turns")),
                 tilt=_f(res.get("tilt_mean_deg")), force=_f(fm) if fm is not None else _f(res.get("force_applied")),
+                force_steady=_f(res.get("force_applied")),
                 rotation_rate=_f(sw.get("rotation_rate")), cycles=res.get("cycles"),
                 wall=_f(rec.get("worker_wall_s")), message=(det.get("message") or rec.get("message") or "")[:160]))
     return rows

@@ -432,20 +432,42 @@ def instability_speed(rows, group):
 
 
 def instability_force(rows, group):
-    """The held rotating helix: the mean holding force against the rotation rate (steady cases: the steady force)."""
+    """The held rotating helix: the holding force against the rotation rate. The line joins the steady states'
+    forces (filled circles: stable; crosses: linearly unstable, past the loss of stability); squares: a periodic
+    orbit's time-averaged force; open circles: an unsettled search's last cycle (provisional)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.5, 4.2), layout="constrained")
-    rs = sorted((r for r in rows if r["force"] == r["force"]), key=lambda r: r["rotation_rate"] * r["P"])
+
+    def steady_force(r):
+        """|the steady state's force|: ``force_steady``, or ``force`` where no attractor replaced it."""
+        f = r.get("force_steady", math.nan)
+        if f != f and r["attractor"] in (None, "steady"):
+            f = r["force"]
+        return abs(f)
+
+    rs = sorted((r for r in rows if r["force"] == r["force"] or steady_force(r) == steady_force(r)),
+                key=lambda r: r["rotation_rate"] * r["P"])
     if rs:
         # at fixed rotation rate and varied stiffness, mu omega L^4/EI = P: the rotation rate at the base
         # stiffness is proportional to P
-        w = [r["rotation_rate"] * r["P"] / rs[0]["P"] for r in rs]
-        per = [r["attractor"] == "periodic" for r in rs]
-        ax.plot(w, [abs(r["force"]) for r in rs], "-", color="k", lw=0.8)
-        ax.plot([x for x, p in zip(w, per) if not p], [abs(r["force"]) for r, p in zip(rs, per) if not p], "o",
-                label="steady (holding force)")
-        ax.plot([x for x, p in zip(w, per) if p], [abs(r["force"]) for r, p in zip(rs, per) if p], "s",
-                label="periodic orbit (time-averaged holding force)")
+        def w(r):
+            return r["rotation_rate"] * r["P"] / rs[0]["P"]
+
+        st = [r for r in rs if steady_force(r) == steady_force(r)]
+        ax.plot([w(r) for r in st], [steady_force(r) for r in st], "-", color="k", lw=0.8)
+        stable = [r for r in st if r["status"] == "steady"]
+        unstable = [r for r in st if r["status"] != "steady"]
+        if stable:
+            ax.plot([w(r) for r in stable], [steady_force(r) for r in stable], "o", label="stable steady state")
+        if unstable:
+            ax.plot([w(r) for r in unstable], [steady_force(r) for r in unstable], "x", color="k",
+                    label="unstable steady state")
+        for label, kind, marker, kw in (("periodic orbit (time-averaged force)", "periodic", "s", {}),
+                                        ("unsettled (last cycle's mean, provisional)", "unsettled", "o",
+                                         {"mfc": "none", "ms": 7})):
+            sel = [r for r in rs if r["attractor"] == kind and r["force"] == r["force"]]
+            if sel:
+                ax.plot([w(r) for r in sel], [abs(r["force"]) for r in sel], marker, label=label, **kw)
         Pc = rs[0]["P_c"]
         if Pc == Pc:
             ax.axvline(rs[0]["rotation_rate"] * Pc / rs[0]["P"], color="darkorange", ls=":", label="loss of stability")
