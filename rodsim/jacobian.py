@@ -52,9 +52,7 @@ class JacobianOperator:
 
     def _dspin(self, dX, dXd):
         """``psi_dot``'s change (m, N-1) along displacements ``dX`` and rates ``dXd`` (m, N, 3)."""
-        dw = dXd[:, 1:] - dXd[:, :-1]
-        if self._ghost:
-            dw[:, -1] = dw[:, -2]  # rod_energy.rate_differences
+        dw = rod_energy.rate_differences(dXd, self._ghost)
         return (np.einsum("jc,bjc->bj", self._G, dw) + np.einsum("jc,bjc->bj", self._D, dX[:, 1:] - dX[:, :-1]))
 
     def _spin_matrices(self):

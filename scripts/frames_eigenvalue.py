@@ -36,10 +36,6 @@ for P in sorted(set(path) | {f * P_C for f in targets}):
     prev = to_phys(d, nr.y)
     if any(abs(P - f * P_C) < 1e-6 * P for f in targets):
         st0 = S.assess(d, nr.y)
-        rest = d.ref
-        X = d.unpack(nr.y).X
-        d.ref = G.rebase(rest, X)
-        y1 = G.convert_twist(d, nr.y, rest, d.ref)
-        st1 = S.assess(d, y1)
-        d.ref = rest
+        st1 = S.assess_rebased(d, nr.y)
+        rest, X = d.ref, d.unpack(nr.y).X
         print(f"P/P_c {P / P_C:.3f}: rest gauge Re {st0.growth_rate:.6g} Im {st0.growth_frequency:.8g}; frames re-based at the steady state Re {st1.growth_rate:.6g} Im {st1.growth_frequency:.8g} (turn from rest {math.degrees(G.edge_turn(rest, X)):.1f})", flush=True)

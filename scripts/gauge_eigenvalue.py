@@ -48,14 +48,11 @@ def main():
         d, y, st0, prev = _at(sw0, P, nu1, prev)
         if P not in targets:
             continue
-        rest = d.ref
+        st1 = S.assess_rebased(d, y)
         X = d.unpack(y).X
-        d.ref = G.rebase(rest, X)
-        st1 = S.assess(d, G.convert_twist(d, y, rest, d.ref))
-        d.ref = rest
         print(f"P {P:g} ({nu1.nodes} nodes): rest gauge Re {st0.growth_rate:.6g} Im {st0.growth_frequency:.8g}; "
               f"re-based at the steady state Re {st1.growth_rate:.6g} Im {st1.growth_frequency:.8g} "
-              f"(edges turned up to {math.degrees(G.edge_turn(rest, X)):.1f} deg from rest)", flush=True)
+              f"(edges turned up to {math.degrees(G.edge_turn(d.ref, X)):.1f} deg from rest)", flush=True)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,6 @@ from rodsim.dynamics.attractor import _steady_scale
 from rodsim.dynamics.mode import start_state, unstable_mode
 from rodsim.dynamics.trajectory import JUMP_CEILING, START_FRACTION, follow
 from rodsim.params import Numerics
-from rodsim.rod.gauge import convert_twist, rebase
 from rodsim.status import PERIODIC
 from rodsim.steady import newton_steady
 from rodsim.steady import stability as S
@@ -83,10 +82,7 @@ def test_the_held_helix_is_jumped_far_beyond_the_ceiling_while_its_growth_stays_
     # reference spin, and its linear rate is that of frames re-based at the steady state (measured 15.40 against
     # 13.36 1/s in the rest gauge), against which the growth at 0.39 L reads 0.81 (0.936 of the rest gauge's Re
     # lambda; 0.82 in the rest gauge itself before the re-based frames)
-    rest = d.ref
-    d.ref = rebase(rest, d.unpack(y_star).X)
-    sigma_tp = S.assess(d, convert_twist(d, y_star, rest, d.ref)).growth_rate / d.scales.rate
-    d.ref = rest
+    sigma_tp = S.assess_rebased(d, y_star).growth_rate / d.scales.rate
     before = {}
     for (a0, g0, j0), (_, _, j1) in itertools.pairwise(seen):
         if j1 > j0:

@@ -243,13 +243,9 @@ def test_the_rightmost_eigenvalue_is_the_same_in_the_rest_gauge_and_re_based_at_
         nr = newton_steady(d, d.initial_state() if prev is None else from_phys(d, prev), max_iter=60, reuse=False)
         assert nr.converged
         prev = to_phys(d, nr.y)
-    rest = d.ref
-    X = d.unpack(nr.y).X
-    assert G.edge_turn(rest, X) > np.radians(40)
+    assert G.edge_turn(d.ref, d.unpack(nr.y).X) > np.radians(40)
     a = S.assess(d, nr.y)
-    d.ref = G.rebase(rest, X)
-    b = S.assess(d, G.convert_twist(d, nr.y, rest, d.ref))
-    d.ref = rest
+    b = S.assess_rebased(d, nr.y)
     assert b.growth_rate == pytest.approx(a.growth_rate, rel=tol)
     assert b.growth_frequency == pytest.approx(a.growth_frequency, rel=tol_im)
 
@@ -279,12 +275,7 @@ def test_the_held_helix_whirls_in_a_window_of_P_that_closes_near_twice_its_onset
         assert nr.converged, (P, nr.message)
         prev = to_phys(d, nr.y)
         if P in targets:
-            rest = d.ref
-            a = S.assess(d, nr.y)
-            d.ref = G.rebase(rest, d.unpack(nr.y).X)
-            b = S.assess(d, G.convert_twist(d, nr.y, rest, d.ref))
-            d.ref = rest
-            seen[P] = (a.growth_rate, b.growth_rate)
+            seen[P] = (S.assess(d, nr.y).growth_rate, S.assess_rebased(d, nr.y).growth_rate)
     assert nu.nodes == 98
     for P, sign in targets.items():
         rest_re, based_re = seen[P]

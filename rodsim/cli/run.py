@@ -35,7 +35,7 @@ def handle(args) -> int:
         vtu.check_target(args.export)
         check_amplify(args.amplify)
     with stdout_to_stderr(args.json):  # --json: stdout carries the one JSON object only
-        with captured(bool(getattr(args, "quiet", False))) as cap:
+        with captured(args.quiet) as cap:
             res = solve.run(swimmer, numerics, transient_samples=60 if args.transient else 0)
         if cap.kinds:
             print(f"rodsim run: SUNDIALS printed {summary(cap.kinds)}, not shown (--quiet)", file=sys.stderr)

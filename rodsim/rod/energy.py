@@ -283,10 +283,11 @@ def rate_differences(Xd: np.ndarray, ghost_end: bool = False) -> np.ndarray:
     linearly, ``xdot_{N-1} ~ 2 xdot_{N-2} - xdot_{N-3}`` (``O(h^2)`` on a smooth rod). (With the ghost's own rate, its
     balance gained a rank-one rate term ``zeta_r |e| G G^T`` of the size of the twist drag, a fast mode of the ghost
     that IDA could not control: measured, the held helix at P = 18069 failed its error test at ``h = 1.5e-9``
-    after a far jump to 0.39 L, and at once with the ghost in the error test.)"""
-    w = Xd[1:] - Xd[:-1]
-    if ghost_end and len(w) > 1:
-        w[-1] = w[-2]
+    after a far jump to 0.39 L, and at once with the ghost in the error test.) A leading batch axis on ``Xd``
+    ((m, N, 3)) is allowed."""
+    w = Xd[..., 1:, :] - Xd[..., :-1, :]
+    if ghost_end and w.shape[-2] > 1:
+        w[..., -1, :] = w[..., -2, :]
     return w
 
 
@@ -363,10 +364,7 @@ def couple_forces(ref: RodReference, dX: np.ndarray, T: np.ndarray) -> np.ndarra
 
         return K.forces(ref.kernel_args[0], ref.tbar, np.ascontiguousarray(dX, dtype=float),
                         np.ascontiguousarray(T, dtype=float))
-    e0 = np.diff(ref.x, axis=0)
-    de = dX[..., 1:, :] - dX[..., :-1, :]
-    e = tuple(e0[:, m] + de[..., m] for m in range(3))
-    G = couple_gradient(_cols(ref.tbar), e)
+    G = couple_gradient(_cols(ref.tbar), _current_edges(ref, dX))
     Q = np.zeros(np.broadcast_shapes(dX.shape, T.shape[:-1] + (T.shape[-1] + 1, 3)), dtype=np.result_type(dX, T))
     c = np.stack([T * G[m] for m in range(3)], axis=-1)
     Q[..., 1:, :] += c

@@ -63,7 +63,7 @@ from .. import deadline as _deadline
 from ..hydro.base import OPERATOR, SPARSE
 from ..status import NEUTRAL, NOT_CHECKED, NOT_STEADY, STABLE, STEADY, UNDECIDED, UNSTABLE, message
 
-__all__ = ["growth_rate", "pencil", "is_stable", "assess", "Stability", "Verdict", "verdict", "STABLE_MARGIN",
+__all__ = ["growth_rate", "pencil", "is_stable", "assess", "assess_rebased", "Stability", "Verdict", "verdict", "STABLE_MARGIN",
            "DENSE_MAX", "eigen_error", "shifts", "ROUNDOFF", "AUTO_MARGIN", "base_margin", "refined_unchecked",
            "not_checked"]
 
@@ -536,6 +536,22 @@ class Verdict:
     @property
     def success(self) -> bool:
         return self.status == STEADY
+
+
+def assess_rebased(dae, y, **kw) -> Stability:
+    """:func:`assess` of the steady state ``y`` in frames re-based at it (:func:`rodsim.rod.gauge.rebase`, the twist
+    angles converted by :func:`rodsim.rod.gauge.convert_twist`), where the reference director's spin ``psi_dot``
+    (eq. psi_dot of :mod:`rodsim.hydro.rft`) vanishes to first order: the eigenvalue of the DAE with the spin,
+    whatever its gauge. Against :func:`assess` in the DAE's own gauge it checks the gauge invariance (equal but
+    for the ghost edge's ``O(h^2)`` rate, docs/attractor.md 2.9). ``dae.ref`` is restored."""
+    from ..rod import gauge
+
+    own = dae.ref
+    dae.ref = gauge.rebase(own, dae.unpack(y).X)
+    try:
+        return assess(dae, gauge.convert_twist(dae, y, own, dae.ref), **kw)
+    finally:
+        dae.ref = own
 
 
 def verdict(dae, y, numerics, deadline: float, status: str, before: str, operator=None, rates=None) -> Verdict:

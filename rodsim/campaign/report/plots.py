@@ -439,13 +439,10 @@ def instability_force(rows, group):
     fig, ax = plt.subplots(figsize=(6.5, 4.2), layout="constrained")
 
     def steady_force(r):
-        """|the steady state's force|: ``force_steady``, or ``force`` where no attractor replaced it."""
-        f = r.get("force_steady", math.nan)
-        if f != f and r["attractor"] in (None, "steady"):
-            f = r["force"]
-        return abs(f)
+        """|the steady state's force| (``force_applied``: stable or not; NaN where there is none)."""
+        return abs(r["force_steady"])
 
-    rs = sorted((r for r in rows if r["force"] == r["force"] or steady_force(r) == steady_force(r)),
+    rs = sorted((r for r in rows if r["force"] == r["force"] or r["force_steady"] == r["force_steady"]),
                 key=lambda r: r["rotation_rate"] * r["P"])
     if rs:
         # at fixed rotation rate and varied stiffness, mu omega L^4/EI = P: the rotation rate at the base
