@@ -351,6 +351,45 @@ def test_a_monitor_with_local_reach_flags_what_the_global_reach_flags():
     assert hit[0] <= first
 
 
+def test_the_compiled_monitor_flags_and_measures_what_the_numpy_one_does():
+    # the folding helix above and the crossing legs, every sample through both implementations: the same messages
+    # (which pair, which sample) and the same clearances to round-off
+    from rodsim import kernels
+
+    if not kernels.available():
+        pytest.skip("numba is not installed")
+    n, r = 160, 0.002
+    t = np.linspace(0.0, 1.0, n)
+
+    def fold(z):
+        X = np.column_stack([0.05 * np.cos(8 * np.pi * t), 0.05 * np.sin(8 * np.pi * t), 0.8 * t])
+        X[n // 2:, 2] = 0.8 * t[n // 2:] - 0.8 * (t[n // 2:] - 0.5) * 2 * z
+        return X
+
+    rng = np.random.default_rng(3)
+    shapes = [fold(z) + 1e-4 * rng.standard_normal((n, 3)) for z in np.linspace(0.0, 1.0, 81)]
+    out = {}
+    for choice in ("numpy", "compiled"):
+        with kernels.use(choice):
+            m = C.ContactMonitor(t, r)
+            seen = []
+            for X in shapes:
+                seen.append((m.check(X), m.closest))
+                if seen[-1][0] is not None:
+                    m.reset()
+            out[choice] = seen
+            I, J = m._pairs.I.astype(int), m._pairs.J.astype(int)
+            out[choice + " distances"] = C._pair_distances(shapes[40], shapes[40][1:] - shapes[40][:-1], I, J)
+    assert [x for x, _ in out["numpy"]] == [x for x, _ in out["compiled"]]
+    assert sum(x is not None for x, _ in out["numpy"]) >= 2  # contacts and pass-throughs were exercised
+    np.testing.assert_allclose([c for _, c in out["compiled"]], [c for _, c in out["numpy"]], rtol=1e-13, atol=0)
+    # the offsets are sums of terms of the shape's size: their round-off is ~1e-16 of it (2.7e-19 measured on a
+    # gap of 2.5e-6, the sums' order differing), not of the gap
+    (d0, o0), (d1, o1) = out["numpy distances"], out["compiled distances"]
+    size = np.max(np.abs(shapes[40]))
+    np.testing.assert_allclose(d1, d0, rtol=0, atol=1e-15 * size)
+    np.testing.assert_allclose(o1, o0, rtol=0, atol=1e-15 * size)
+
 # --- configuration --------------------------------------------------------------------------------------------------
 def test_numerics_attractor_values():
     assert Numerics().attractor == "on"

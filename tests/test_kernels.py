@@ -293,3 +293,42 @@ def test_the_cli_refuses_a_bad_switch_in_one_line_before_any_output(tmp_path):
     assert p.returncode == 2
     assert p.stderr.strip().splitlines() == ["rodsim: error: RODSIM_KERNELS = 'fortran': must be one of auto, numpy, compiled"]
     assert not out.exists()
+
+
+def test_the_dual_module_is_its_generators_output():
+    # rodsim/kernels/dual.py is written by scripts/gen_dual.py (numba cannot build tuples in loops): an edit of
+    # either alone would leave the Hessian's tangents out of step with the complex step they replace
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    res = subprocess.run([sys.executable, str(root / "scripts" / "gen_dual.py"), "--check"], capture_output=True)
+    assert res.returncode == 0, "rodsim/kernels/dual.py differs from `python scripts/gen_dual.py`'s output"
+
+
+def test_the_kernels_compile_with_the_slp_vectoriser_and_leave_numba_s_setting_alone(monkeypatch):
+    # rodsim.kernels._jit turns LLVM's SLP vectoriser on only while numba compiles a kernel (numba's own default is
+    # off): numba's compile of a fresh kernel must see it on, and numba.config be as it was afterwards
+    numba = pytest.importorskip("numba")
+    from numba.core.dispatcher import Dispatcher
+
+    from rodsim.kernels import _jit
+
+    seen = []
+    original = Dispatcher.compile
+
+    def spy(self, sig):
+        seen.append(numba.config.SLP_VECTORIZE)
+        return original(self, sig)
+
+    monkeypatch.setattr(Dispatcher, "compile", spy)
+    before = numba.config.SLP_VECTORIZE
+
+    @_jit.jit
+    def twice(x):
+        return 2.0 * x
+
+    assert twice(1.5) == 3.0
+    assert seen and all(v == _jit.CODEGEN["SLP_VECTORIZE"] for v in seen)
+    assert numba.config.SLP_VECTORIZE == before

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import kernels
+
 __all__ = ["gap", "Gap", "ContactMonitor", "MIN_ARCLENGTH_RADII", "CHUNK"]
 
 #: segments closer than this many filament radii in arclength (centre to centre) are not tested
@@ -50,6 +52,15 @@ class Gap:
     @property
     def contact(self) -> bool:
         return self.self_gap < 0.0 or self.head_gap < 0.0
+
+
+def _pair_distances(X, u, I, J):
+    """Distances (n,) of the segments ``I[k]``, ``J[k]`` of the shape ``X`` (edges ``u``) and their closest-point
+    offsets (n, 3): compiled where the kernels are (:func:`rodsim.kernels.contact.pair_distances`)."""
+    if kernels.compiled():
+        from ..kernels import contact as K
+        return K.pair_distances(np.ascontiguousarray(X, dtype=float), np.asarray(I, np.int64), np.asarray(J, np.int64))
+    return _segment_distance(X[I], u[I], X[J], u[J])
 
 
 def _segment_distance(P0, u, Q0, v):
@@ -127,8 +138,7 @@ def _gap(X, pairs, s_nodes, r, a, reach):
     self_gap, pair = math.inf, None
     dist = off = None
     if len(I):
-        u = X[1:] - X[:-1]
-        dist, off = _segment_distance(X[I], u[I], X[J], u[J])
+        dist, off = _pair_distances(X, X[1:] - X[:-1], I, J)
         k = int(np.argmin(dist))
         self_gap, pair = float(dist[k] - 2.0 * r), (int(I[k]), int(J[k]))
     head_gap = math.inf
@@ -193,7 +203,15 @@ class ContactMonitor:
         Y = self.prev
         u0, u1 = Y[1:] - Y[:-1], X[1:] - X[:-1]
         if d1 is None:
-            d1, off1 = _segment_distance(X[I], u1[I], X[J], u1[J])
+            d1, off1 = _pair_distances(X, u1, I, J)
+        if kernels.compiled():
+            from ..kernels import contact as K
+            k = int(K.first_pass_through(np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(Y, dtype=float),
+                                         np.asarray(I, np.int64), np.asarray(J, np.int64),
+                                         np.ascontiguousarray(d1, dtype=float), np.ascontiguousarray(off1, dtype=float),
+                                         self.r))
+            return None if k < 0 else (f"self-contact: segments {int(I[k])} and {int(J[k])} passed through each other "
+                                       "between samples")
         # the two segments' own motion bounds how close they came between the samples
         step = np.linalg.norm(X - Y, axis=1)
         reach = np.max(np.stack([step[I], step[I + 1], step[J], step[J + 1]]), axis=0) * 2.0 + 2.0 * self.r

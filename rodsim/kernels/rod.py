@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import dual as D
+from . import dualvec as V
 from ._jit import jit
 from .vec import add, atan, cos, cross, div, dot, row, scale, sin, sqrt, sub, transport
 
@@ -81,6 +83,61 @@ def _bend_twist_core(ea, eb, tha, thb, tba, uba, tbb, ubb, lbar, kbar1, kbar2, t
     pa, pb = dot(ga, ta), dot(gb, tb)
     gea = (div(ga[0] - pa * ta[0], la), div(ga[1] - pa * ta[1], la), div(ga[2] - pa * ta[2], la))
     geb = (div(gb[0] - pb * tb[0], lb), div(gb[1] - pb * tb[1], lb), div(gb[2] - pb * tb[2], lb))
+    return gea, geb, g_tha, g_thb
+
+
+@jit
+def _frame_dual(t, tbar, ubar, th):
+    """:func:`_frame` on duals (``t``, ``th``), ``tbar`` and ``ubar`` real."""
+    u = V.transport_rdr(tbar, t, ubar)
+    v = V.cross(t, u)
+    c, s = D.cos(th), D.sin(th)
+    m1 = V.add(V.scale(c, u), V.scale(s, v))
+    m2 = V.sub(V.scale(c, v), V.scale(s, u))
+    return u, m1, m2
+
+
+@jit
+def _bend_twist_core_dual(ea, eb, tha, thb, tba, uba, tbb, ubb, lbar, kbar1, kbar2, taubar, EI, GJ):
+    """:func:`_bend_twist_core` on duals (:mod:`.dual`): the edges ``ea``, ``eb`` and twists ``tha``, ``thb``
+    carry the tangents, line for line the same operations (so each tangent is that complex step's imaginary part)."""
+    la = D.sqrt(V.dot(ea, ea))
+    lb = D.sqrt(V.dot(eb, eb))
+    ta = (D.div(ea[0], la), D.div(ea[1], la), D.div(ea[2], la))
+    tb = (D.div(eb[0], lb), D.div(eb[1], lb), D.div(eb[2], lb))
+    ua, m1a, m2a = _frame_dual(ta, tba, uba, tha)
+    ub, m1b, m2b = _frame_dual(tb, tbb, ubb, thb)
+    chi = D.radd(1.0, V.dot(ta, tb))
+    f = D.rdiv(2.0, chi)
+    kb = V.scale(f, V.cross(ta, tb))
+    M1 = V.rscale(0.5, V.add(m2a, m2b))
+    M2 = V.rscale(-0.5, V.add(m1a, m1b))
+    k1, k2 = V.dot(M1, kb), V.dot(M2, kb)
+    w = V.transport(ta, tb, ua)
+    X = V.dot(w, ub)
+    Y = V.dot(V.cross(w, ub), tb)
+    mref = D.rmul(2.0, D.atan(D.div(Y, D.add(D.sqrt(D.add(D.mul(X, X), D.mul(Y, Y))), X))))
+    tau = D.add(D.sub(thb, tha), mref)
+    wl = 1.0 / lbar
+    A1 = D.rmul(EI * wl, D.subr(k1, kbar1))
+    A2 = D.rmul(EI * wl, D.subr(k2, kbar2))
+    A3 = D.rmul(GJ * wl, D.subr(tau, taubar))
+    g_tha = D.sub(D.sub(D.mul(D.rmul(-0.5, A1), V.dot(m1a, kb)), D.mul(D.rmul(0.5, A2), V.dot(m2a, kb))), A3)
+    g_thb = D.add(D.sub(D.mul(D.rmul(-0.5, A1), V.dot(m1b, kb)), D.mul(D.rmul(0.5, A2), V.dot(m2b, kb))), A3)
+    M = V.add(V.scale(A1, M1), V.scale(A2, M2))
+    Mk = D.add(D.mul(A1, k1), D.mul(A2, k2))
+    hb = V.scale(D.rmul(0.5, A3), kb)
+    q = D.div(Mk, chi)
+    ga = V.add(V.sub(V.scale(f, V.cross(tb, M)), V.scale(q, tb)), hb)
+    gb = V.add(V.sub(V.scale(D.neg(f), V.cross(ta, M)), V.scale(q, ta)), hb)
+    # holonomy of the reference directors: phi acts like theta
+    ga = V.sub(ga, V.scale(D.div(g_tha, D.radd(1.0, V.dot_rd(tba, ta))), V.cross_rd(tba, ta)))
+    gb = V.sub(gb, V.scale(D.div(g_thb, D.radd(1.0, V.dot_rd(tbb, tb))), V.cross_rd(tbb, tb)))
+    pa, pb = V.dot(ga, ta), V.dot(gb, tb)
+    gea = (D.div(D.sub(ga[0], D.mul(pa, ta[0])), la), D.div(D.sub(ga[1], D.mul(pa, ta[1])), la),
+           D.div(D.sub(ga[2], D.mul(pa, ta[2])), la))
+    geb = (D.div(D.sub(gb[0], D.mul(pb, tb[0])), lb), D.div(D.sub(gb[1], D.mul(pb, tb[1])), lb),
+           D.div(D.sub(gb[2], D.mul(pb, tb[2])), lb))
     return gea, geb, g_tha, g_thb
 
 
@@ -166,25 +223,21 @@ def _add_stretch(out, dX, e0, ebar, EA):
 
 
 @jit
-def _column(K, ll, r, h):
-    """Column ``ll`` of the stencil's Hessian ``K`` from one complex step's ``(dE/de_a, dE/de_b, dE/dtheta_a,
-    dE/dtheta_b)``."""
+def _columns_dual(K, G, r, h):
+    """The stencil's Hessian ``K`` (8, 8) and gradient ``G`` (8,) from one dual evaluation's ``(dE/de_a,
+    dE/de_b, dE/dtheta_a, dE/dtheta_b)``: column ``ll`` is tangent ``ll`` over ``h``."""
     gea, geb, gta, gtb = r
     for m in range(3):
-        K[m, ll] = gea[m].imag / h
-        K[3 + m, ll] = geb[m].imag / h
-    K[6, ll] = gta.imag / h
-    K[7, ll] = gtb.imag / h
-
-
-@jit
-def _real_parts(G, r):
-    gea, geb, gta, gtb = r
-    for m in range(3):
-        G[m] = gea[m].real
-        G[3 + m] = geb[m].real
-    G[6] = gta.real
-    G[7] = gtb.real
+        G[m] = gea[m][0]
+        G[3 + m] = geb[m][0]
+    G[6] = gta[0]
+    G[7] = gtb[0]
+    for ll in range(8):
+        for m in range(3):
+            K[m, ll] = gea[m][ll + 1] / h
+            K[3 + m, ll] = geb[m][ll + 1] / h
+        K[6, ll] = gta[ll + 1] / h
+        K[7, ll] = gtb[ll + 1] / h
 
 
 @jit
@@ -223,23 +276,13 @@ def hessian(dX, th, e0, tbar, ubar, ebar, lbar, kbar1, kbar2, taubar, EI, GJ, EA
         eb = add(row(e0, s + 1), sub((v[6], v[7], v[8]), (v[3], v[4], v[5])))
         tba, uba, tbb, ubb = row(tbar, s), row(ubar, s), row(tbar, s + 1), row(ubar, s + 1)
         tha, thb, lb_, k1_, k2_, tau_ = v[9], v[10], lbar[s], kbar1[s], kbar2[s], taubar[s]
-        # one complex step per variable; the variables not stepped stay real, so numba compiles each
-        # direction's core with real arithmetic wherever the step does not reach (a complex number
-        # with a zero imaginary part gives the same real and imaginary parts, to the sign of a zero)
-        for ll in range(3):
-            da = (1j * h if ll == 0 else 0j, 1j * h if ll == 1 else 0j, 1j * h if ll == 2 else 0j)
-            r = _bend_twist_core(add(ea, da), eb, tha, thb, tba, uba, tbb, ubb, lb_, k1_, k2_, tau_, EI, GJ)
-            _column(K, ll, r, h)
-            if ll == 0:
-                _real_parts(G, r)
-        for ll in range(3):
-            db = (1j * h if ll == 0 else 0j, 1j * h if ll == 1 else 0j, 1j * h if ll == 2 else 0j)
-            r = _bend_twist_core(ea, add(eb, db), tha, thb, tba, uba, tbb, ubb, lb_, k1_, k2_, tau_, EI, GJ)
-            _column(K, 3 + ll, r, h)
-        r = _bend_twist_core(ea, eb, tha + 1j * h, thb, tba, uba, tbb, ubb, lb_, k1_, k2_, tau_, EI, GJ)
-        _column(K, 6, r, h)
-        r = _bend_twist_core(ea, eb, tha, thb + 1j * h, tba, uba, tbb, ubb, lb_, k1_, k2_, tau_, EI, GJ)
-        _column(K, 7, r, h)
+        # the 8 complex steps in one pass: tangent ll of the duals is complex step ll's imaginary part
+        # (:mod:`.dual`), the value the real computation
+        r = _bend_twist_core_dual(
+            (D.seed(ea[0], 0, h), D.seed(ea[1], 1, h), D.seed(ea[2], 2, h)),
+            (D.seed(eb[0], 3, h), D.seed(eb[1], 4, h), D.seed(eb[2], 5, h)),
+            D.seed(tha, 6, h), D.seed(thb, 7, h), tba, uba, tbb, ubb, lb_, k1_, k2_, tau_, EI, GJ)
+        _columns_dual(K, G, r, h)
         o = s * 121
         for k in range(11):
             gk = s1[k] * G[p1[k]] + s2[k] * G[p2[k]]

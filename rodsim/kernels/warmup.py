@@ -27,6 +27,7 @@ def prepare() -> float:
         return 0.0
     from ..params import Numerics, preset
     from ..swimmer import SwimmerDAE
+    from .contact import first_pass_through, pair_distances
     from .guards import largest_norms, min_edge_cosine
     from .sparse import pencil_matvec
 
@@ -48,4 +49,8 @@ def prepare() -> float:
     pencil_matvec(indptr, indices, Jy[perm], Jyp[perm], y, 1.0, np.empty(d.n))
     min_edge_cosine(d.ref.x, d.ref.tbar, np.array(y, dtype=float), d.pos_idx, float(d.eps))
     largest_norms(np.array(y, dtype=float), np.array(yp, dtype=float), d.drag_pos_idx)
+    # the attractor's self-contact monitor (rodsim.dynamics.contact)
+    X, pair = np.ascontiguousarray(d.ref.x, dtype=float), np.array([0], dtype=np.int64)
+    dist, off = pair_distances(X, pair, pair + 4)
+    first_pass_through(X, X, pair, pair + 4, dist, off, 0.01)
     return time.perf_counter() - t0
