@@ -47,8 +47,7 @@ def fn(name, args, doc, body_lines, ret):
 def source() -> str:
     T = range(1, NT + 1)
     parts = []
-    parts.append(fn("lift", "x", "A real as a dual (zero tangents).", [], tup(["x"] + ["0.0"] * NT)))
-    parts.append(fn("seed", "x, k, h", "``x`` with tangent ``k`` (0 .. 7) set to ``h``, the others zero.", [],
+    parts.append(fn("seed", "x, k, h", f"``x`` with tangent ``k`` (0 .. {NT - 1}) set to ``h``, the others zero.", [],
                     tup(["x"] + [f"(h if k == {t - 1} else 0.0)" for t in T])))
     parts.append(fn("add", "a, b", "``a + b``.", [], tup([f"a[{i}] + b[{i}]" for i in range(NT + 1)])))
     parts.append(fn("sub", "a, b", "``a - b``.", [], tup([f"a[{i}] - b[{i}]" for i in range(NT + 1)])))
@@ -87,7 +86,7 @@ import math
 
 from ._jit import jit
 
-__all__ = ["NT", "lift", "seed", "add", "sub", "neg", "radd", "subr", "mul", "rmul", "div", "rdiv", "sqrt", "cos",
+__all__ = ["NT", "seed", "add", "sub", "neg", "radd", "subr", "mul", "rmul", "div", "rdiv", "sqrt", "cos",
            "sin", "atan"]
 
 #: tangents per dual

@@ -352,8 +352,8 @@ def test_a_monitor_with_local_reach_flags_what_the_global_reach_flags():
 
 
 def test_the_compiled_monitor_flags_and_measures_what_the_numpy_one_does():
-    # the folding helix above and the crossing legs, every sample through both implementations: the same messages
-    # (which pair, which sample) and the same clearances to round-off
+    # the folding helix above, every sample through both implementations: the same messages (which pair, which
+    # sample) and the same clearances to round-off
     from rodsim import kernels
 
     if not kernels.available():
@@ -379,7 +379,7 @@ def test_the_compiled_monitor_flags_and_measures_what_the_numpy_one_does():
                     m.reset()
             out[choice] = seen
             I, J = m._pairs.I.astype(int), m._pairs.J.astype(int)
-            out[choice + " distances"] = C._pair_distances(shapes[40], shapes[40][1:] - shapes[40][:-1], I, J)
+            out[choice + " distances"] = C._pair_distances(shapes[40], I, J)
     assert [x for x, _ in out["numpy"]] == [x for x, _ in out["compiled"]]
     assert sum(x is not None for x, _ in out["numpy"]) >= 2  # contacts and pass-throughs were exercised
     np.testing.assert_allclose([c for _, c in out["compiled"]], [c for _, c in out["numpy"]], rtol=1e-13, atol=0)

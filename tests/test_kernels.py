@@ -298,8 +298,6 @@ def test_the_cli_refuses_a_bad_switch_in_one_line_before_any_output(tmp_path):
 def test_the_dual_module_is_its_generators_output():
     # rodsim/kernels/dual.py is written by scripts/gen_dual.py (numba cannot build tuples in loops): an edit of
     # either alone would leave the Hessian's tangents out of step with the complex step they replace
-    import subprocess
-    import sys
     from pathlib import Path
 
     root = Path(__file__).resolve().parent.parent

@@ -54,12 +54,13 @@ class Gap:
         return self.self_gap < 0.0 or self.head_gap < 0.0
 
 
-def _pair_distances(X, u, I, J):
-    """Distances (n,) of the segments ``I[k]``, ``J[k]`` of the shape ``X`` (edges ``u``) and their closest-point
-    offsets (n, 3): compiled where the kernels are (:func:`rodsim.kernels.contact.pair_distances`)."""
+def _pair_distances(X, I, J):
+    """Distances (n,) of the segments ``I[k]``, ``J[k]`` of the shape ``X`` and their closest-point offsets (n, 3):
+    compiled where the kernels are (:func:`rodsim.kernels.contact.pair_distances`)."""
     if kernels.compiled():
         from ..kernels import contact as K
         return K.pair_distances(np.ascontiguousarray(X, dtype=float), np.asarray(I, np.int64), np.asarray(J, np.int64))
+    u = X[1:] - X[:-1]
     return _segment_distance(X[I], u[I], X[J], u[J])
 
 
@@ -138,7 +139,7 @@ def _gap(X, pairs, s_nodes, r, a, reach):
     self_gap, pair = math.inf, None
     dist = off = None
     if len(I):
-        dist, off = _pair_distances(X, X[1:] - X[:-1], I, J)
+        dist, off = _pair_distances(X, I, J)
         k = int(np.argmin(dist))
         self_gap, pair = float(dist[k] - 2.0 * r), (int(I[k]), int(J[k]))
     head_gap = math.inf
@@ -159,6 +160,10 @@ def gap(X, s_nodes, r, a=0.0, reach=None) -> Gap:
     s_nodes = np.asarray(s_nodes, float)
     reach = 2.0 * r if reach is None else float(reach)
     return _gap(X, _Pairs(s_nodes, MIN_ARCLENGTH_RADII * r), s_nodes, r, a, reach)[0]
+
+
+def _passed(i, j) -> str:
+    return f"self-contact: segments {int(i)} and {int(j)} passed through each other between samples"
 
 
 class ContactMonitor:
@@ -201,17 +206,16 @@ class ContactMonitor:
         if not len(I):
             return None
         Y = self.prev
-        u0, u1 = Y[1:] - Y[:-1], X[1:] - X[:-1]
         if d1 is None:
-            d1, off1 = _pair_distances(X, u1, I, J)
+            d1, off1 = _pair_distances(X, I, J)
         if kernels.compiled():
             from ..kernels import contact as K
             k = int(K.first_pass_through(np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(Y, dtype=float),
                                          np.asarray(I, np.int64), np.asarray(J, np.int64),
                                          np.ascontiguousarray(d1, dtype=float), np.ascontiguousarray(off1, dtype=float),
                                          self.r))
-            return None if k < 0 else (f"self-contact: segments {int(I[k])} and {int(J[k])} passed through each other "
-                                       "between samples")
+            return None if k < 0 else _passed(I[k], J[k])
+        u0, u1 = Y[1:] - Y[:-1], X[1:] - X[:-1]
         # the two segments' own motion bounds how close they came between the samples
         step = np.linalg.norm(X - Y, axis=1)
         reach = np.max(np.stack([step[I], step[I + 1], step[J], step[J + 1]]), axis=0) * 2.0 + 2.0 * self.r
@@ -234,5 +238,5 @@ class ContactMonitor:
         flip = near & aligned & across & (v0 * v1 < 0.0)
         if np.any(flip):
             k = int(np.flatnonzero(flip)[0])
-            return f"self-contact: segments {int(I[k])} and {int(J[k])} passed through each other between samples"
+            return _passed(I[k], J[k])
         return None

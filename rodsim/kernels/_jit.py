@@ -74,11 +74,10 @@ def jit(f):
     except RuntimeError:  # numba: "cannot cache function ...: no locator available"
         CACHED["ok"] = False
         d = numba.njit(cache=False, **OPTIONS)(f)
-        d.compile = _slp(d.compile)
-        return d
-    try:
-        d._cache._cache_file._source_stamp = STAMP
-    except AttributeError:  # another numba's cache layout: its per-file stamp
-        pass
+    else:
+        try:
+            d._cache._cache_file._source_stamp = STAMP
+        except AttributeError:  # another numba's cache layout: its per-file stamp
+            pass
     d.compile = _slp(d.compile)
     return d

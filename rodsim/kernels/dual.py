@@ -15,17 +15,11 @@ import math
 
 from ._jit import jit
 
-__all__ = ["NT", "lift", "seed", "add", "sub", "neg", "radd", "subr", "mul", "rmul", "div", "rdiv", "sqrt", "cos",
+__all__ = ["NT", "seed", "add", "sub", "neg", "radd", "subr", "mul", "rmul", "div", "rdiv", "sqrt", "cos",
            "sin", "atan"]
 
 #: tangents per dual
 NT = 8
-
-
-@jit
-def lift(x):
-    """A real as a dual (zero tangents)."""
-    return (x, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @jit

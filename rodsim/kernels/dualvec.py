@@ -9,14 +9,8 @@ from __future__ import annotations
 from . import dual as d
 from ._jit import jit
 
-__all__ = ["add", "sub", "scale", "rscale", "dot", "dot_rd", "dot_dr", "cross", "cross_rd", "cross_dr",
-           "transport", "transport_rdr", "lift"]
-
-
-@jit
-def lift(a):
-    """A real 3-vector as duals."""
-    return (d.lift(a[0]), d.lift(a[1]), d.lift(a[2]))
+__all__ = ["add", "sub", "scale", "rscale", "scale_r", "dot", "dot_rd", "dot_dr", "cross", "cross_rd", "cross_dr",
+           "transport", "transport_rdr"]
 
 
 @jit
@@ -39,6 +33,12 @@ def scale(c, a):
 def rscale(c, a):
     """``c a``, ``c`` real."""
     return (d.rmul(c, a[0]), d.rmul(c, a[1]), d.rmul(c, a[2]))
+
+
+@jit
+def scale_r(c, a):
+    """``c a``, ``c`` a dual, ``a`` real."""
+    return (d.rmul(a[0], c), d.rmul(a[1], c), d.rmul(a[2], c))
 
 
 @jit
@@ -79,20 +79,13 @@ def cross_dr(a, b):
 
 
 @jit
-def _transport_tail(ab, v, x, k, c):
-    return (d.add(d.add(d.mul(ab, v[0]), x[0]), d.mul(k, c[0])),
-            d.add(d.add(d.mul(ab, v[1]), x[1]), d.mul(k, c[1])),
-            d.add(d.add(d.mul(ab, v[2]), x[2]), d.mul(k, c[2])))
-
-
-@jit
 def transport(a, b, v):
     """Parallel transport of ``v`` from unit ``a`` to unit ``b`` (:func:`rodsim.kernels.vec.transport`), all duals."""
     c = cross(a, b)
     ab = dot(a, b)
     k = d.div(dot(c, v), d.radd(1.0, ab))
     x = cross(c, v)
-    return _transport_tail(ab, v, x, k, c)
+    return add(add(scale(ab, v), x), scale(k, c))
 
 
 @jit
@@ -102,6 +95,4 @@ def transport_rdr(a, b, v):
     ab = dot_rd(a, b)
     k = d.div(dot_dr(c, v), d.radd(1.0, ab))
     x = cross_dr(c, v)
-    return (d.add(d.add(d.rmul(v[0], ab), x[0]), d.mul(k, c[0])),
-            d.add(d.add(d.rmul(v[1], ab), x[1]), d.mul(k, c[1])),
-            d.add(d.add(d.rmul(v[2], ab), x[2]), d.mul(k, c[2])))
+    return add(add(scale_r(ab, v), x), scale(k, c))
