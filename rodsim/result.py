@@ -385,13 +385,15 @@ def _attractor_keys(res: "Result", d: dict) -> None:
     d["attractor"] = a.get("attractor")
     d["self_contact"] = bool(a.get("self_contact"))
     periodic = a.get("attractor") == PERIODIC
+    # another steady state (polished, checked: docs/attractor.md 2.5) reports its own U as U_mean, with its bars
+    settled = a.get("attractor") == STEADY and a.get("U_mean") is not None
     for k in ATTRACTOR_KEYS:
-        if k == "U_mean" and not periodic:
+        if k == "U_mean" and not (periodic or settled):
             continue  # not periodic: U_mean stays the (unstable) steady state's
         d[k] = a.get(k)
     d["attractor_detail"] = a
     aee = a.get("error_estimate") or {}
-    if periodic:
+    if periodic or (settled and aee):
         if d.get("error_estimate") is None:
             d["error_estimate"] = {}
         for k in ATTRACTOR_KEYS:
@@ -589,9 +591,16 @@ def attractor_lines(res: Result) -> list:
 
     m = a.get("mode") or {}
     out = [f"  attractor   {a['attractor']}: {a.get('message', '')}"]
+    th = res.theory or {}
+    if a["attractor"] == STEADY and a.get("U_mean") is not None:
+        out += [f"              U {pm('U_mean', 'm/s')} (unstable steady U {res.U:.6g}), delta U "
+                f"{pm('delta_U_mean', 'm/s', '.5g')} (first order {_fmt(th.get('delta_U_first_order'))}), omega "
+                f"{pm('omega_mean', '1/s')}" + ("" if a.get("complete") else " (not every level converged)"),
+                f"              free end {pm('amplitude', 'm', '.5g')} from its unstable steady position"
+                + (f"; tilt {pm('tilt_mean_deg', 'deg', '.5g')}" if res.motion == "free" else "")]
+        return out
     if a["attractor"] != PERIODIC:
         return out
-    th = res.theory or {}
     T_lin = m.get("period_linear")
     out += [
         f"              period {pm('period', 's')}" + (f" (2 pi/Im lambda = {T_lin:.6g} s)" if T_lin else "")

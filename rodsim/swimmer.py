@@ -47,6 +47,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import assembly, kernels
+from . import orientation as _chart
 from .balances import Balances
 from .hydro import head as _head
 from .hydro import model_class
@@ -245,11 +246,9 @@ class SwimmerDAE:
 
     # --- state ------------------------------------------------------------
     def _orientation(self, x, y):
-        """``e = (x, y, sqrt(1 - x^2 - y^2))``; ValueError outside the chart (tilt >= 90 deg)."""
-        q = 1.0 - x * x - y * y
-        if not q > 0.0:
-            raise ValueError(f"the torque direction left the chart e_z > 0 (x = {x:.3g}, y = {y:.3g})")
-        return np.array([x, y, math.sqrt(q)])
+        """``e = C (x, y, sqrt(1 - x^2 - y^2))`` in the chart ``C = ref.e_chart`` (:mod:`rodsim.orientation`);
+        :class:`~rodsim.orientation.ChartError` (a ValueError) outside it (90 deg or more from its pole)."""
+        return _chart.vector(x, y, self.ref.e_chart)
 
     def kinematics_of(self, kin):
         """``(V, Omega, e, n, omega_rel)`` (non-dimensional, body frame) from the kinematic block ``kin``.
@@ -335,8 +334,12 @@ class SwimmerDAE:
             return r
         r[self.bal_rows] = self.bal.free(Ft, Tt, st, drive)
         if self.ie is not None:
-            # de/dt = -Omega x e (the lab torque direction seen from the turning body), rows x and y
-            r[self.ie] = st.ed + np.cross(st.Omega, st.e)[:2]
+            # de/dt = -Omega x e (the lab torque direction seen from the turning body), rows x and y of its chart
+            C = self.ref.e_chart
+            if C is None:
+                r[self.ie] = st.ed + np.cross(st.Omega, st.e)[:2]
+            else:
+                r[self.ie] = st.ed + np.cross(C.T @ st.Omega, C.T @ st.e)[:2]
         else:
             r[self.irel] = _head.head_torque(st.Omega[2] + st.omega_rel, self.a) - drive * self.sign_M
         return r
@@ -378,30 +381,42 @@ class SwimmerDAE:
                 add(kc[k], kc[m], -Rh[k, m])
         if self.ie is not None:
             ix, iy = self.ie
+            C = None if st is None else self.ref.e_chart
             if st is None:
                 x = yv = ez = 0.0
                 Om = np.zeros(3)
-            else:
+            elif C is None:
                 x, yv, ez = st.e
                 Om = st.Omega
-            # torque rows: d(sign(M) e)/d(x, y), e_z = sqrt(1 - x^2 - y^2)
+            else:  # the chart's own components (rodsim.orientation)
+                x, yv, ez = C.T @ st.e
+                Om = C.T @ st.Omega
+            # torque rows: d(sign(M) e)/d(x, y), e = C (x, y, e_z), e_z = sqrt(1 - x^2 - y^2)
             dex = np.array([1.0, 0.0, -x / ez if ez else 0.0]) * self.sign_M
             dey = np.array([0.0, 1.0, -yv / ez if ez else 0.0]) * self.sign_M
+            if C is not None:
+                dex, dey = C @ dex, C @ dey
             for c in range(3):
                 add(kc[3 + c], ix, dex[c])
                 add(kc[3 + c], iy, dey[c])
-            # x row: xdot + Omega_y e_z - Omega_z y;  y row: ydot + Omega_z x - Omega_x e_z
+            # x row: xdot + Omega'_y e_z - Omega'_z y;  y row: ydot + Omega'_z x - Omega'_x e_z  (Omega' = C^T Omega)
             q = (1.0 / ez) if ez else 0.0
+            # d(row)/d(Omega): the chart's components of Omega, Omega'_k = C[:, k] . Omega
+            cx = np.array([0.0, ez, -yv]) if C is None else C @ np.array([0.0, ez, -yv])
+            cy = np.array([-ez, 0.0, x]) if C is None else C @ np.array([-ez, 0.0, x])
             add(ix, ix, 1.0, True)
-            add(ix, kc[4], ez)
-            add(ix, kc[5], -yv)
+            add(ix, kc[4], cx[1])
+            add(ix, kc[5], cx[2])
             add(ix, ix, -Om[1] * x * q)
             add(ix, iy, -Om[1] * yv * q - Om[2])
             add(iy, iy, 1.0, True)
-            add(iy, kc[5], x)
-            add(iy, kc[3], -ez)
+            add(iy, kc[5], cy[2])
+            add(iy, kc[3], cy[0])
             add(iy, ix, Om[2] + Om[0] * x * q)
             add(iy, iy, Om[0] * yv * q)
+            # zero in the body frame's chart (C = I); in the pattern for every chart
+            add(ix, kc[3], cx[0])
+            add(iy, kc[4], cy[1])
         else:
             d = 0.0 if st is None else -_head.DRAG_TORQUE * self.a**3
             add(kc[5], self.irel, d)

@@ -93,13 +93,13 @@ def coarse():
     for p in list(np.geomspace(0.05, 8.0, 10)) + list(np.geomspace(8.0, 1.2 * P_C_98, 12)):
         d, y, st, prev = _at(sw0, p, nu1, prev)
     lam = complex(st.growth_rate, st.growth_frequency) / d.scales.rate
-    return d, find_attractor(d.swimmer, nu1, d, y, lam, deadline=time.perf_counter() + WALL, levels=False)
+    return d, find_attractor(d.swimmer, nu1, d, y, lam, deadline=time.perf_counter() + WALL, levels=False), y, lam
 
 
 def test_coarse_free_motion_grows_to_its_orbit(coarse):
     # at 12 intervals per turn IDA stopped during the growth (23 cycles in, at 0.39 L): a second Landau jump made
     # on the first one's transient (extrapolation.landau_jump_factor). Now the level is periodic
-    d, a = coarse
+    d, a = coarse[:2]
     assert d.N == 98
     assert a.kind == "periodic", a.message
     L = d.swimmer.L
@@ -108,3 +108,85 @@ def test_coarse_free_motion_grows_to_its_orbit(coarse):
     # nodes: +2.3 % in amplitude (31.151 -> 31.862 um) and 0.36 deg in tilt (20.056 -> 20.418)
     assert abs(a.values["amplitude"] / L / 0.7788 - 1.0) < 0.023
     assert abs(a.values["tilt_mean_deg"] - 20.056) < 0.36
+
+
+def test_a_recentred_orientation_chart_integrates_the_same_orbit(coarse, monkeypatch):
+    """The orientation chart re-centred (rodsim.orientation; the 1.5 P_c orbit tilts through 90 deg, where the
+    body's chart ends): plain integration from the accepted 98-node orbit (tilt 20 deg) with ``CHART_TURN`` at 5
+    deg, so that the integration chart is re-centred at the first sample (an IDA restart) and the crossing gauge's
+    at the first crossing, gives the cycles of the body's chart to within what an IDA restart alone moves them
+    (the same re-centring with the identity for the chart: the same coordinates, a restart). MEASURED over 6
+    cycles, the largest difference from the body chart's run, re-centred / restart alone (and, for scale, the
+    run at ``rtol / 10``): crossing shape 1.70e-7 / 5.73e-7 (5.6e-8), orientation 2.28e-6 / 7.72e-6 (1.4e-7),
+    amplitude 5.8e-7 / 2.1e-6, mean tilt 2.5e-6 / 8.4e-6 rad, U_mean 3.3e-6 / 1.15e-5, period 2.36e-8 / 7.0e-8:
+    0.28-0.34 of the restart's; asserted below 1. (A restart moves the path by 10-70x what the tolerance's
+    tenfold refinement does: IDA's order and step history start afresh.)"""
+    from rodsim import orientation as O
+
+    d, a, y, lam = coarse
+    assert a.kind == "periodic", a.message
+    monkeypatch.setattr(tr, "_after_cycle", lambda *args, **kw: None)  # plain: no jumps, no extrapolation
+    nu = dataclasses.replace(Numerics(), nodes=d.N, extrapolate=False)
+    rtol = a.levels[0]["rtol"]
+
+    def run(r):
+        return tr.follow(d, nu, y, a.y_cross, sigma=lam.real, period=a.values["period"] / d.scales.time,
+                         deadline=time.perf_counter() + WALL, rtol=r, linear_start=False, max_cycles=6,
+                         keep_last=False)
+
+    body = run(rtol)
+    monkeypatch.setattr(O, "CHART_TURN", math.radians(5.0))
+    turned = run(rtol)
+    monkeypatch.setattr(O, "centred", lambda e: np.eye(3))
+    ident = run(rtol)
+    assert len(body.cycles) == len(turned.cycles) == len(ident.cycles) == 6, (body.message, turned.message)
+    assert body.frames.charts == 0 and turned.frames.charts >= 1 and turned.frames.anchor_charts >= 1
+    assert d.ref.e_chart is None  # the search put the rest reference back
+    shape = np.concatenate([d.pos_idx[:-1].ravel(), d.th_idx])
+
+    def observed(la):
+        # per cycle: the crossing state's shape, its orientation in the body's axes, and the cycle's means
+        return dict(shape=np.array([c.y_cross[shape] for c in la.cycles]),
+                    e=np.array([O.vector(*c.y_cross[d.ie], la.ref.e_chart) for c in la.cycles]),
+                    **{q: np.array([getattr(c, q) for c in la.cycles])
+                       for q in ("amplitude", "tilt_mean", "U_mean", "period")})
+
+    b, c, i = observed(body), observed(turned), observed(ident)
+    for q in b:
+        chart, restart = float(np.max(np.abs(c[q] - b[q]))), float(np.max(np.abs(i[q] - b[q])))
+        assert chart < restart, (q, chart, restart)
+
+
+def test_free_motion_at_1_5_pc_turns_over_to_the_stable_steady_state_of_the_reversed_torque():
+    """At 1.5 P_c (98 nodes) the whirling orbit does not settle: its mean tilt creeps from 19 to 27 deg over ~300
+    cycles, then runs away, and the swimmer turns over (the torque direction through 90 deg of tilt, where the
+    body's orientation chart ends: rodsim.orientation) and settles head first on a stable steady state, 179.5 deg
+    from its first orientation (docs/attractor.md 3.3). The body-frame equations see only ``M e``, so that state is
+    the steady state of the reversed torque, which the steady engine computes on its own: the attractor's polished
+    state (Newton, the stability check, the 194-node level) must be it. MEASURED (AMD EPYC, 2 cores, another run on
+    the other core): 348 cycles, 454 s; U_mean 1.0576330e-2 against the reversed run's -U 1.0576330e-2 (5e-16
+    relative: two Newton solves to ``newton_tol`` 1e-12, asserted 1e-10), its error estimate 1.8097e-5 against
+    1.8097e-5 (6e-11 relative, asserted 1e-8); tilt 179.5012 deg; rightmost eigenvalue -827.8 1/s."""
+    from rodsim.status import STEADY
+    from rodsim.steady.drive import scaled
+
+    sw0 = rodsim.preset("abf", motion="free")
+    nu = Numerics(intervals_per_turn=12, levels=2)
+    nu = dataclasses.replace(nu, intervals_per_turn=nu.per_turn(sw0))
+    nu1 = dataclasses.replace(nu, nodes=nu.nodes_for(sw0), extrapolate=False)
+    P = 1.5 * P_C_98
+    prev = None
+    for p in list(np.geomspace(0.05, 8.0, 10)) + list(np.geomspace(8.0, P, 12)):
+        d, y, st, prev = _at(sw0, p, nu1, prev)
+    lam = complex(st.growth_rate, st.growth_frequency) / d.scales.rate
+    sw = scaled(sw0, P / sw0.P)
+    a = find_attractor(sw, nu, d, y, lam, deadline=time.perf_counter() + WALL, levels=True)
+    assert a.kind == STEADY and a.complete, a.message
+    assert a.levels[0]["steady_stability"] == "stable"
+    assert a.values["tilt_mean_deg"] > 170.0
+    assert d.ref.e_chart is None
+    rev = rodsim.run(dataclasses.replace(sw, torque=-sw.torque), nu)
+    assert rev.status == "steady", rev.message
+    assert abs(a.values["U_mean"] + rev.U) <= 1e-10 * abs(rev.U)
+    assert abs(a.values["omega_mean"] + rev.omega) <= 1e-10 * abs(rev.omega)
+    assert abs(a.error_estimate["U_mean"] - rev.error_estimate["U"]) <= 1e-8 * rev.error_estimate["U"]

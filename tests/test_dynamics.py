@@ -428,6 +428,17 @@ def test_json_carries_the_attractor_keys_of_the_contract():
     assert d["attractor"] == "steady" and d["period"] is None and d["amplitude"] == 0.0 and d["cycles"] == 0
     d = Result(sw, Numerics(), "not_steady", "m").to_dict()
     assert d["attractor"] is None
+    # another steady state the swimmer settled on (polished, with the levels' bars): its U is U_mean; an unsettled
+    # attractor's U_mean stays the unstable steady state's
+    rec = dict(rec, attractor="steady", period=None, U_mean=1.02e-2, error_estimate=dict(rec["error_estimate"],
+                                                                                          period=None, U_mean=1.2e-8))
+    d = Result(sw, Numerics(), "not_steady", "m", U=1.06e-2, U0=1.04e-2, attractor=rec).to_dict()
+    assert d["attractor"] == "steady" and d["status"] == "not_steady" and d["period"] is None
+    assert d["U_mean"] == 1.02e-2 and d["error_estimate"]["U_mean"] == 1.2e-8
+    d = Result(sw, Numerics(), "not_steady", "m", U=1.06e-2, U0=1.04e-2,
+               attractor=dict(rec, attractor="unsettled", error_estimate=None)).to_dict()
+    own = Result(sw, Numerics(), "not_steady", "m", U=1.06e-2, U0=1.04e-2).to_dict()
+    assert d["attractor"] == "unsettled" and d["U_mean"] == own["U_mean"] != 1.02e-2
 
 
 # --- the run path, end to end, in seconds ---------------------------------------------------------------------------

@@ -177,7 +177,13 @@ def test_free_jacobian_matches_finite_differences(name):
     ns = d.n - d.n_border
     y[:ns] = 1e-2 * rng.standard_normal(ns)
     y[d.kin_idx] += 1e-3 * rng.standard_normal(d.n_border)
-    yp = 1e-2 * rng.standard_normal(d.n)
+    assert_jacobian_is_the_residuals_derivative(d, y, 1e-2 * rng.standard_normal(d.n))
+
+
+def assert_jacobian_is_the_residuals_derivative(d, y, yp):
+    """``d``'s sparse ``dF/dy``, ``dF/dyp`` at ``(y, yp)`` against central differences of its residual (step 1e-7:
+    error O(h^2) ~ 1e-14 of the scale plus round-off / h ~ 1e-9, asserted 1e-6; the residual is linear in the
+    rates), and every entry the differences see inside the sparsity pattern."""
     Jy, Jyp = (d.matrix(x).toarray() for x in d.jacobian_data(y, yp))
     h = 1e-7
     eye = np.eye(d.n)

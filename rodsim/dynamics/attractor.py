@@ -33,14 +33,14 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from .. import deadline as _deadline
-from ..status import ATTRACTORS, PERIODIC, SELF_CONTACT, UNSETTLED, message
+from ..status import ATTRACTORS, PERIODIC, SELF_CONTACT, STEADY, UNSETTLED, message
 from ..steady.extrapolate import combine
 from ..steady.start import interpolate_state
 from ..steady.ida import MAX_EDGE_TURN
 from ..steady.newton import newton_steady
 from . import extrapolation as _x
 from . import returnmap as _rm
-from .frames import in_rest_gauge
+from .frames import in_rest_gauge, settled_state
 from .mode import start_state, unstable_mode
 from .trajectory import START_FRACTION, follow
 
@@ -308,6 +308,11 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
                                   "base, opposite sign"))
     frames = _frames(dae, base) if base.kind == PERIODIC else None
     contact = base.kind == SELF_CONTACT
+    if base.kind == STEADY:
+        settled = settled_state(base)
+        if settled is not None:
+            return _steady_attractor(swimmer, numerics, dae, y_star, base, settled, levels=levels, recs=recs,
+                                     mrec=mrec, t0=t0)
     if base.kind != PERIODIC:
         msg = base.message
         if len(runs) > 1 and runs[1][1].kind != base.kind:
@@ -356,7 +361,8 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
             if yc is None:
                 notes.append(f"level N = {N} not computed: the coarser orbit's edges turn past "
                              f"{math.degrees(MAX_EDGE_TURN):.0f} deg from their rest tangents, where no twist angle "
-                             f"of the rest gauge interpolates it")
+                             f"of the rest gauge interpolates it, or its orientation lies 90 deg or more from the "
+                             f"body's axis, outside the rest gauge's chart")
                 break
             dev = interpolate_state(prev_dae, yc, d) - interpolate_state(prev_dae, prev_star, d)
             if len(per_level) >= 2 and START_PREDICTION:
@@ -406,6 +412,103 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
     return Attractor(PERIODIC, msg, values=values, error_estimate=err, error_terms=terms, cycles=len(base.cycles),
                      levels=tuple(recs), mode=mrec, frames=frames, wall_time_s=time.perf_counter() - t0,
                      complete=complete, y_cross=in_rest_gauge(base, base.y_cross))
+
+
+def _steady_values(dae, y, y_star) -> dict:
+    """The :data:`QUANTITIES` of a steady state ``y`` (SI) as an attractor's: its speed and rotation rate (the
+    averages), the free end's and the largest distance of a reported point from the unstable steady state
+    ``y_star`` (the amplitudes; its positions only, so its orientation may be in another chart), its tilt, the lab
+    rate of a shape fixed in the body (``omega``); no period."""
+    from ..steady.fields import steady_fields
+
+    sc = dae.scales
+    U0, w0 = dae.rigid_kinematics()
+    st = dae.unpack(y)
+    P, Ps = dae.points(st.X), dae.points(dae.unpack(y_star).X)
+    dev = np.sqrt(np.sum((P - Ps) ** 2, axis=1))
+    n = np.asarray(st.n, float)
+    w = st.w * sc.rate
+    force = steady_fields(dae, y)["force_applied"] if getattr(dae, "held", False) else None
+    return dict(period=None, U_mean=st.U * sc.speed, omega_mean=w, delta_U_mean=(st.U - U0) * sc.speed,
+                delta_omega_mean=(st.w - w0) * sc.rate, amplitude=float(dev[-1]) * sc.length,
+                amplitude_s=float(np.max(dev)) * sc.length,
+                tilt_mean_deg=math.degrees(math.atan2(math.hypot(n[0], n[1]), n[2])),
+                U_min=st.U * sc.speed, U_max=st.U * sc.speed, force_mean=force, lab_rate=w)
+
+
+def _steady_attractor(swimmer, numerics, dae, y_star, base, settled, *, levels: bool, recs: list, mrec: dict,
+                      t0: float) -> Attractor:
+    """A ``steady`` attractor polished and checked as any steady state (issue 21 item 1): Newton from the state
+    the search settled on, the stability verdict of the base level, and the refined levels (each by Newton from
+    the coarser one, interpolated, and its own unstable steady state for the amplitudes), Richardson-extrapolated.
+    Its error estimate is the levels' (a Newton-polished state carries no time-tolerance or cycle term: both 0).
+    A swimmer that turned over keeps the chart it settled in on every level (:mod:`rodsim.orientation`)."""
+    from ..steady import stability as _S
+    from ..swimmer import SwimmerDAE
+
+    y0, ref = settled
+    rest = dae.ref
+    notes = []
+    try:
+        dae.ref = ref
+        nr = newton_steady(dae, y0, tol=numerics.newton_tol)
+        if not nr.converged:
+            return Attractor(STEADY, f"{base.message}; Newton did not polish it ({nr.message}): not checked",
+                             cycles=len(base.cycles), levels=tuple(recs), mode=mrec,
+                             wall_time_s=time.perf_counter() - t0)
+        stab = _S.assess(dae, nr.y)
+        per = [_steady_values(dae, nr.y, y_star)]
+    finally:
+        dae.ref = rest
+    nodes = [dae.N]
+    prev_dae, prev_y, prev_star = dae, nr.y, np.asarray(y_star, float)
+    if levels and numerics.extrapolate and stab.verdict == "stable":
+        for N in numerics.level_nodes(swimmer)[1:]:
+            d = SwimmerDAE(swimmer, dataclasses.replace(numerics, nodes=N))
+            ns = newton_steady(d, interpolate_state(prev_dae, prev_star, d), tol=numerics.newton_tol)
+            d_rest = d.ref
+            d.ref = dataclasses.replace(d_rest, e_chart=ref.e_chart)
+            prev_ref, prev_dae.ref = prev_dae.ref, dataclasses.replace(prev_dae.ref, e_chart=ref.e_chart)
+            try:
+                nl = newton_steady(d, interpolate_state(prev_dae, prev_y, d), tol=numerics.newton_tol)
+            finally:
+                prev_dae.ref = prev_ref
+            ok = ns.converged and nl.converged
+            if ok:
+                per.append(_steady_values(d, nl.y, ns.y))
+                nodes.append(N)
+            d.ref = d_rest
+            if not ok:
+                notes.append(f"level N = {N}: Newton did not converge "
+                             f"({(ns if not ns.converged else nl).message})")
+                break
+            prev_dae, prev_y, prev_star = d, nl.y, ns.y
+    values, err, terms = {}, {}, {}
+    for q in QUANTITIES:
+        seq = [v[q] for v in per]
+        if any(x is None for x in seq):
+            values[q], err[q], terms[q] = None, None, None
+            continue
+        R, e_lv = (combine(seq)[:2] if len(seq) > 1 else (seq[0], None))
+        values[q] = float(R)
+        terms[q] = dict(levels=e_lv, time_tolerance=0.0, cycles=0.0)
+        err[q] = None if e_lv is None else float(e_lv)
+    n_levels = len(numerics.level_nodes(swimmer)) if numerics.extrapolate else 1
+    complete = len(per) == n_levels and stab.verdict == "stable"
+    growth = f"{stab.growth_rate:.4g} 1/s" if stab.growth_rate is not None else "undecided"
+    msg = (f"another steady state, {stab.verdict} (rightmost eigenvalue's real part {growth}): U {values['U_mean']:.6g} "
+           f"m/s, tilt {values['tilt_mean_deg']:.4g} deg, the free end {values['amplitude']:.4g} m from its unstable "
+           f"steady position ({base.message})")
+    if len(per) > 1:
+        msg += f"; extrapolated from N = {', '.join(str(n) for n in nodes)}"
+    if notes:
+        msg += "; " + "; ".join(notes)
+    recs = list(recs)
+    recs[0] = dict(recs[0], steady_stability=stab.verdict, steady_growth_rate=stab.growth_rate, **per[0])
+    recs[1:1] = [dict(nodes=n, role="level", attractor=STEADY, method="newton", **v) for n, v in zip(nodes[1:], per[1:])]
+    return Attractor(STEADY, msg, values=values, error_estimate=err if complete else {}, error_terms=terms,
+                     cycles=len(base.cycles), levels=tuple(recs), mode=mrec, wall_time_s=time.perf_counter() - t0,
+                     complete=complete, provisional=False)
 
 
 def hopf_multiplier(sigma: float, period: float) -> float:

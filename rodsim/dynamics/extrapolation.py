@@ -35,6 +35,8 @@ import math
 
 import numpy as np
 
+from .. import orientation as _chart
+
 __all__ = ["rre", "jump_factor", "far_jump_factor", "landau_jump_factor", "landau_amplitude", "scale_deviation", "keep_edge_lengths", "edge_lengths",
            "with_edge_lengths", "LINEAR_BAND", "JUMP_MAX",
            "RRE_AMPLITUDE_BAND", "RRE_RANK", "NONLINEAR_BAND"]
@@ -179,7 +181,7 @@ def scale_deviation(dae, y_star, y, factor: float) -> np.ndarray:
     turn (measured: 4.5e-4 at a 0.016 L free-end deviation of abf) and start a stiff
     stretching transient that the first samples then carry.
 
-    Raises ``ValueError`` when the turned orientation leaves its chart (``e_z <= 0``).
+    Raises ``ValueError`` when the turned orientation leaves its chart (:func:`rodsim.orientation.coords`).
     """
     Xs, es = _edges(dae, y_star)
     X, e = _edges(dae, y)
@@ -192,9 +194,10 @@ def scale_deviation(dae, y_star, y, factor: float) -> np.ndarray:
         j = np.searchsorted(dae.kin_idx, dae.ie)
         es_, e_ = dae.kinematics_of(ks)[2], dae.kinematics_of(k)[2]
         en = _turn(es_[None, :], e_[None, :], factor)[0]
-        if not en[2] > 0.0:
-            raise ValueError("the scaled orientation leaves the chart e_z > 0")
-        kin[j] = en[:2]
+        try:
+            kin[j] = _chart.coords(en, dae.ref.e_chart)
+        except _chart.ChartError as err:
+            raise ValueError(f"the scaled orientation leaves its chart: {err}") from None
     return _rebuild(dae, kin, X[0], rot * l[:, None], th_s + factor * (th - th_s))
 
 

@@ -22,19 +22,28 @@ rest tangents). :class:`Frames` therefore keeps two references on the DAE's beha
   re-based on a crossing state (and the states in hand converted) once that crossing's turn from it
   exceeds :data:`REBASE_TURN`; near an orbit the crossings stay close, so it stays fixed.
 
-A run whose edges never turn past :data:`REBASE_TURN` from the rest tangents never re-bases: both
-references are the rest one and every conversion is the identity (the same path, bit for bit).
+The orientation of free magnetic motion (:mod:`rodsim.orientation`) is the rest of a state's gauge: its chart
+travels with each reference (:attr:`rodsim.rod.reference.RodReference.e_chart`). The integration reference's
+chart is re-centred on a sample once its orientation is :data:`rodsim.orientation.CHART_TURN` from the
+chart's pole (:meth:`Frames.rechart`, an IDA restart with the cycle going on), the crossing gauge's on a
+crossing that far from its pole (:meth:`Frames.rechart_anchor`).
+
+A run whose edges never turn past :data:`REBASE_TURN` from the rest tangents, and whose orientation never
+tilts past :data:`~rodsim.orientation.CHART_TURN`, never re-bases: both references are the rest one and every
+conversion is the identity (the same path, bit for bit).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
+from .. import orientation as _chart
 from ..rod import gauge as _g
 
-__all__ = ["MREF_LIMIT", "REBASE_TURN", "Frames", "in_rest_gauge"]
+__all__ = ["MREF_LIMIT", "REBASE_TURN", "Frames", "convert", "in_rest_gauge", "settled_state"]
 
 #: an edge turned further than this from its reference tangent re-bases the reference (the transport's
 #: ``1 / (1 + tbar . t)`` is 2 there, 66 at the 170 deg the frames are refused at; the reference director's
@@ -49,6 +58,20 @@ REBASE_TURN = math.radians(120.0)
 MREF_LIMIT = math.radians(90.0)
 
 
+def convert(dae, y, ref_from, ref_to):
+    """The state ``y`` of ``dae`` in ``ref_from``'s gauge taken to ``ref_to``'s: its twist angles
+    (:func:`rodsim.rod.gauge.convert_twist`, unless the two share their frames) and its orientation's chart
+    coordinates; :class:`rodsim.orientation.ChartError` when the orientation lies outside ``ref_to``'s chart."""
+    if ref_from is ref_to:
+        return y
+    if ref_from.tbar is not ref_to.tbar or ref_from.ubar is not ref_to.ubar:
+        y = _g.convert_twist(dae, y, ref_from, ref_to)
+    if dae.ie is not None and ref_from.e_chart is not ref_to.e_chart:
+        y = np.array(y, float)
+        y[dae.ie] = _chart.coords(_chart.vector(*y[dae.ie], ref_from.e_chart), ref_to.e_chart)
+    return y
+
+
 class Frames:
     """The integration reference and the crossing gauge of one :func:`~rodsim.dynamics.trajectory.follow`.
 
@@ -60,11 +83,13 @@ class Frames:
         self.rest = dae.ref
         self.anchor = dae.ref if start_ref is None else start_ref
         self.y_star_rest = np.array(y_star, float)
-        self.y_star = _g.convert_twist(dae, self.y_star_rest, self.rest, self.anchor)
+        self.y_star = convert(dae, self.y_star_rest, self.rest, self.anchor)
         self.rebases = 0  # of the integration reference (each an IDA restart)
         self.anchor_rebases = 0
         self.rest_turn_max = 0.0  # the largest edge turn from the rest tangents at a re-base (rad)
         self.carried = 0  # re-bases with transported directors (no restart)
+        self.charts = 0  # re-centred orientation charts of the integration reference (each an IDA restart)
+        self.anchor_charts = 0
 
     def X(self, y):
         return self.dae.unpack(y).X
@@ -89,7 +114,57 @@ class Frames:
         self.dae.ref = _g.rebase(old, X)
         self.rebases += 1
         self.rest_turn_max = max(self.rest_turn_max, _g.edge_turn(self.rest, X))
-        return _g.convert_twist(self.dae, y, old, self.dae.ref)
+        return convert(self.dae, y, old, self.dae.ref)
+
+    def _pole_angle(self, y, ref) -> float:
+        """The angle of ``y``'s orientation (in the integration reference's gauge) from ``ref``'s chart pole."""
+        e = _chart.vector(*np.asarray(y, float)[self.dae.ie], self.dae.ref.e_chart)
+        C = ref.e_chart
+        return math.acos(max(-1.0, min(1.0, float(e[2] if C is None else C[:, 2] @ e))))
+
+    def chart_far(self, y) -> bool:
+        """Free magnetic motion: the orientation of the sample ``y`` lies :data:`~rodsim.orientation.CHART_TURN`
+        or further from the integration chart's pole."""
+        return self.dae.ie is not None and _chart.pole_angle(*np.asarray(y, float)[self.dae.ie]) > _chart.CHART_TURN
+
+    def rechart(self, y):
+        """Re-centre the integration reference's orientation chart on the sample ``y``; returns ``y`` in it."""
+        old = self.dae.ref
+        e = _chart.vector(*np.asarray(y, float)[self.dae.ie], old.e_chart)
+        self.dae.ref = dataclasses.replace(old, e_chart=_chart.centred(e))
+        self.charts += 1
+        return convert(self.dae, y, old, self.dae.ref)
+
+    def rechart_anchor(self, y, states: list) -> bool:
+        """Re-centre the crossing gauge's chart on ``y`` (a crossing state in the integration reference's gauge)
+        when its orientation lies :data:`~rodsim.orientation.CHART_TURN` or further from that chart's pole;
+        ``states`` (crossing-gauge states in hand) and the unstable steady state are converted. Whether it moved.
+
+        A tumbling swimmer's older crossings may lie 90 deg or more from the new pole: ``states`` keeps the latest
+        ones that the new chart holds (the accelerations use the latest few; measured, abf free 1.5 P_c at 194
+        nodes: a crossing 90.2 deg from one at 71 deg of tilt). An unstable steady state it cannot hold keeps its
+        shape and has no orientation coordinates (``nan``): a growth jump from it is then refused (the
+        orientation would leave its chart: :func:`rodsim.dynamics.extrapolation.scale_deviation`)."""
+        if self.dae.ie is None or self._pole_angle(y, self.anchor) <= _chart.CHART_TURN:
+            return False
+        e = _chart.vector(*np.asarray(y, float)[self.dae.ie], self.dae.ref.e_chart)
+        new = dataclasses.replace(self.anchor, e_chart=_chart.centred(e))
+        kept = []
+        for s in reversed(states):
+            try:
+                kept.append(convert(self.dae, s, self.anchor, new))
+            except _chart.ChartError:
+                break
+        states[:] = kept[::-1]
+        try:
+            self.y_star = convert(self.dae, self.y_star_rest, self.rest, new)
+        except _chart.ChartError:
+            ys = convert(self.dae, self.y_star_rest, self.rest, dataclasses.replace(new, e_chart=self.rest.e_chart))
+            ys[self.dae.ie] = math.nan
+            self.y_star = ys
+        self.anchor = new
+        self.anchor_charts += 1
+        return True
 
     @property
     def active(self) -> bool:
@@ -112,7 +187,7 @@ class Frames:
 
     def to_anchor(self, y):
         """A state of the integration reference's gauge in the crossing gauge."""
-        return _g.convert_twist(self.dae, y, self.dae.ref, self.anchor)
+        return convert(self.dae, y, self.dae.ref, self.anchor)
 
     def start(self, y):
         """The integration reference for a (re)start from the crossing-gauge state ``y``: the crossing gauge,
@@ -124,7 +199,7 @@ class Frames:
         if self.active:
             self.dae.ref = _g.rebase(self.anchor, self.X(y))
             self.rebases += 1
-            return _g.convert_twist(self.dae, y, self.anchor, self.dae.ref)
+            return convert(self.dae, y, self.anchor, self.dae.ref)
         self.dae.ref = self.anchor
         return y
 
@@ -136,9 +211,9 @@ class Frames:
             return None
         new = _g.rebase(self.anchor, self.X(y_cross))
         for k, y in enumerate(states):
-            states[k] = _g.convert_twist(self.dae, y, self.anchor, new)
-        y_cross = _g.convert_twist(self.dae, y_cross, self.anchor, new)
-        self.y_star = _g.convert_twist(self.dae, self.y_star_rest, self.rest, new)
+            states[k] = convert(self.dae, y, self.anchor, new)
+        y_cross = convert(self.dae, y_cross, self.anchor, new)
+        self.y_star = convert(self.dae, self.y_star_rest, self.rest, new)
         self.anchor = new
         self.anchor_rebases += 1
         return y_cross
@@ -169,7 +244,8 @@ def in_rest_gauge(la, y):
     """``y``, a state that the search ``la`` (:class:`~rodsim.dynamics.trajectory.LevelAttractor`) handed back in
     its gauge (:attr:`~rodsim.dynamics.trajectory.LevelAttractor.ref`), in its DAE's rest gauge: what another
     DAE (a finer level, the next drive) interpolates. ``None`` when an edge of ``y`` turned past
-    :data:`rodsim.steady.ida.MAX_EDGE_TURN` from its rest tangent (no rest-gauge twist there)."""
+    :data:`rodsim.steady.ida.MAX_EDGE_TURN` from its rest tangent (no rest-gauge twist there), or its orientation
+    (free magnetic motion) lies 90 deg or more from the body's axis (outside the rest chart)."""
     from ..steady.ida import MAX_EDGE_TURN
 
     fr = la.frames
@@ -177,4 +253,24 @@ def in_rest_gauge(la, y):
         return y
     if fr.rest_turn(y) > MAX_EDGE_TURN:
         return None
-    return _g.convert_twist(fr.dae, y, la.ref, fr.rest)
+    try:
+        return convert(fr.dae, y, la.ref, fr.rest)
+    except _chart.ChartError:  # free magnetic motion tilted 90 deg or more from the body's axis
+        return None
+
+
+def settled_state(la):
+    """``(y, ref)``: the state a ``steady`` search ``la`` settled on (:attr:`~rodsim.dynamics.trajectory.LevelAttractor.
+    y_steady`) with its twist angles in the DAE's rest gauge and its orientation in the chart it was found in
+    (``ref``: the rest reference, or it with that chart; a swimmer that turned over lies outside the rest chart).
+    ``None`` when there is none or an edge turned past :data:`rodsim.steady.ida.MAX_EDGE_TURN` from its rest
+    tangent."""
+    from ..steady.ida import MAX_EDGE_TURN
+
+    fr, y, ref = la.frames, la.y_steady, la.steady_ref
+    if y is None or fr is None or ref is None:
+        return None
+    to = fr.rest if ref.e_chart is None else dataclasses.replace(fr.rest, e_chart=ref.e_chart)
+    if ref is not fr.rest and fr.rest_turn(y) > MAX_EDGE_TURN:
+        return None
+    return (y if ref is fr.rest else convert(fr.dae, y, ref, to)), to

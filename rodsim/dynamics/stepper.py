@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..hydro.base import OPERATOR
+from ..orientation import ChartError
 from ..steady.ida import Counters, effective_tolerances, guarded_residual, make_ida, pencil_product, stop_check
 from ..steady.krylov import banded_psolve
 
@@ -317,7 +318,7 @@ OFF_CHART_RESIDUAL = 1e12
 
 def _off_chart(e: Exception) -> bool:
     """The free magnetic swimmer's orientation left its chart (``SwimmerDAE._orientation``)."""
-    return "left the chart" in str(e)
+    return isinstance(e, ChartError) or "left the chart" in str(e)
 
 
 def algebraic_rates(dae, y, yp, dt: float):

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import deadline as _deadline
+from ..orientation import ChartError
 from ..status import ATTRACTORS, PERIODIC, SELF_CONTACT, STEADY, UNSETTLED
 from ..steady.ida import MAX_EDGE_TURN, Counters, max_edge_turn
 from . import extrapolation as _x
@@ -142,7 +143,8 @@ class LevelAttractor:
     refusals: int = 0  # agreeing cycle pairs refused because the motion was still in the linear regime
     refusal: str = ""  # why the last one was refused
     frames: object = None  # the references of the search (:class:`~rodsim.dynamics.frames.Frames`): re-bases
-    ref: object = None  # the reference whose gauge the twist angles of ``y_cross``, ``cycles`` and ``y_steady`` are in
+    ref: object = None  # the reference whose gauge the twist angles of ``y_cross`` and ``cycles`` are in
+    steady_ref: object = None  # the reference whose gauge ``y_steady`` is in (the integration reference there)
     tightenings: int = 0  # IDA's tolerance divided because the linear mode did not grow at Re lambda
     far_jumps: int = 0  # growth jumps at slow growth (of ``jumps``; SLOW_GROWTH), each followed until it settles
     slow_steps: int = 0  # extrapolations along the one slow real multiplier (:func:`~rodsim.dynamics.slowmode.slow_step`)
@@ -250,7 +252,7 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
         # re-bases have begun, on every sample: Frames); any other restart is from a crossing-gauge state and
         # opens a new cycle
         if rebase:
-            y = frames.rebase(y)
+            y = frames.rechart(y) if rebase == "chart" else frames.rebase(y)
             atol = state["atol"]
         else:
             y = frames.start(y)
@@ -301,6 +303,8 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
             cur = state["cur"]
             if (frames.active and not frames.carry(cur.y)) or (not frames.active and frames.needs_rebase(cur.y)):
                 stepper, obs = restart(cur.t, cur.y, rebase=True)
+            elif frames.chart_far(cur.y):
+                stepper, obs = restart(cur.t, cur.y, rebase="chart")
             s = state["cur"] = stepper.advance()
             # an enclosing budget (rodsim.deadline) that ends before ``deadline`` stops the search too
             _deadline.check("following the attractor (IDA samples)")
@@ -321,7 +325,7 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
             dev = float(np.max(obs.deviation))
             # the motion dies out: back to the unstable (i.e. stable) steady state, or still elsewhere
             if dev < DECAY_FACTOR * float(np.max(first.deviation)):
-                out.kind, out.y_steady = STEADY, frames.to_anchor(np.array(s.y))
+                out.kind, out.y_steady, out.steady_ref = STEADY, np.array(s.y), dae.ref
                 out.message = (f"the perturbation decayed by {dev / float(np.max(first.deviation)):.2g} at "
                                f"t = {s.t:.6g}: the steady state attracts")
                 break
@@ -329,7 +333,7 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
                 float(np.max(np.abs(s.y[dae.drag_pos_idx] - y_star[dae.drag_pos_idx]))), 1e-300) * period
             still_since = still_since + dt if rate < STILL_RATE else 0.0
             if still_since >= period:
-                out.kind, out.y_steady = STEADY, frames.to_anchor(np.array(s.y))
+                out.kind, out.y_steady, out.steady_ref = STEADY, np.array(s.y), dae.ref
                 out.message = f"the shape stopped moving (rate {rate:.2g} per period) at t = {s.t:.6g}"
                 break
             if section.normal is None:
@@ -349,6 +353,8 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
                     raise StepperFailure("deadline", "wall-clock budget reached")
                 continue
             cyc.after_restart = state["since_restart"] == 0
+            if frames.rechart_anchor(cyc.y_cross, state["seq"]):
+                y_star = frames.y_star
             cyc.y_cross = frames.to_anchor(cyc.y_cross)
             moved = frames.reanchor(cyc.y_cross, state["seq"])
             if moved is not None:
@@ -379,6 +385,9 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
             if len(out.cycles) >= max_cycles:
                 out.message = f"{len(out.cycles)} cycles without two agreeing ({_progress(out)})"
                 break
+    except ChartError as e:  # a state the crossing gauge's chart cannot hold (rodsim.orientation)
+        out.message = (f"the orientation turned 90 deg or more from a state in hand after {len(out.cycles)} cycles: "
+                       f"{e} ({_progress(out)})")
     except StepperFailure as e:
         if e.kind == "deadline":
             out.message = f"wall-clock budget reached after {len(out.cycles)} cycles ({_progress(out)})"

@@ -39,6 +39,10 @@ class RodReference:
     EI: float
     GJ: float
     EA: float
+    #: the chart of free magnetic motion's orientation unknowns (:mod:`rodsim.orientation`; ``None``: the body
+    #: frame). Not the rod's: it is the rest of a state's gauge, kept here so that it travels with the reference
+    #: wherever a state's gauge does (re-based frames, crossing gauge, levels)
+    e_chart: np.ndarray | None = None
 
     @property
     def n_nodes(self) -> int:
