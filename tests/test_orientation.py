@@ -163,3 +163,28 @@ def test_a_swimmer_that_turned_over_is_polished_to_the_steady_state_of_the_rever
                         ("tilt_mean_deg", 180.0 - rev.wobble_angle_deg, ee["wobble_angle_deg"])):
         assert abs(v[q] - ref) <= 1e-14 * abs(ref), (q, v[q], ref)
         assert abs(e[q] - err) <= 1e-9 * err, (q, e[q], err)
+
+
+def test_a_campaign_row_keeps_another_steady_states_values():
+    """cases.csv (campaign.analysis._row): a run whose own steady state is unstable and whose swimmer settled on
+    another steady state keeps that attractor's values and its delta U_mean bar; a steady run is its own attractor
+    (its attractor columns nan but U_mean)."""
+    from types import SimpleNamespace
+
+    from rodsim.campaign.analysis import _row
+
+    sw = rodsim.preset("abf", motion="free")
+    att = dict(attractor="steady", period=None, U_mean=1.0209e-2, delta_U_mean=-2.09e-4, amplitude=1.17e-6, cycles=335,
+               error_estimate=dict(U_mean=1.2e-8, delta_U_mean=1.9e-9))
+
+    def rec(status, result):
+        return dict(inputs=dict(swimmer=dataclasses.asdict(sw), numerics={}), status=status, message="m",
+                    result=result, theory={}, metrics={}, code={})
+
+    camp = SimpleNamespace(name="c")
+    r = _row(camp, {}, "k", rec("not_steady", dict(U=1.0608e-2, **att)))
+    assert r["attractor"] == "steady" and r["U_mean"] == 1.0209e-2 and r["delta_U_mean"] == -2.09e-4
+    assert r["amplitude"] == 1.17e-6 and r["cycles"] == 335 and r["err_est_delta_U_mean"] == 1.9e-9
+    r = _row(camp, {}, "k", rec("steady", dict(U=1.0608e-2, attractor="steady", U_mean=1.0608e-2, delta_U_mean=1e-4,
+                                                amplitude=0.0, cycles=0)))
+    assert r["U_mean"] == 1.0608e-2 and math.isnan(r["delta_U_mean"]) and math.isnan(r["err_est_delta_U_mean"])

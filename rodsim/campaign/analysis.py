@@ -219,11 +219,14 @@ def _row(campaign, meta: dict, key: str, rec: dict) -> dict:
     r["growth_rate"] = _num(stab.get("growth_rate"))
     r["growth_frequency"] = _num(stab.get("growth_frequency"))
     r["attractor"] = res.get("attractor")
+    # past the loss of stability every attractor's own columns; a steady run is its own attractor (nan there), but
+    # another steady state the swimmer settled on (docs/attractor.md 2.5) has its values and bars
+    own = r["attractor"] not in (None, "steady") or (r["attractor"] == "steady" and rec["status"] != STEADY)
     for k in _ATTR_COLS:
         # U_mean is also free motion's mean speed of a steady state: kept as the run reports it
-        r[k] = _num(res.get(k)) if k == "U_mean" or r["attractor"] not in (None, "steady") else math.nan
+        r[k] = _num(res.get(k)) if k == "U_mean" or own else math.nan
     r["err_est_delta_U_mean"] = (_num((res.get("error_estimate") or {}).get("delta_U_mean"))
-                                 if r["attractor"] == "periodic" else math.nan)
+                                 if r["attractor"] == "periodic" or (own and r["attractor"] == "steady") else math.nan)
     r["code_version"] = rec["code"].get("rodsim")
     r["source_hash"] = rec["code"].get("source_hash")
     _estimates(r, res, ok)

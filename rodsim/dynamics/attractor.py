@@ -77,7 +77,8 @@ class Attractor:
     resolution; ``mode`` the unstable eigenvalue and the growth measured from the
     perturbation; ``frames`` one period of shapes (``t`` [s], body-frame points ``x``
     [m], lab-frame rotation ``Q`` and offset ``x0``: lab = ``Q x + x0``);
-    ``y_steady`` (internal): the state a ``steady`` attractor settled on.
+    ``y_steady`` (internal): the state a ``steady`` attractor settled on, Newton-polished at the base level (twist
+    angles in the rest gauge, the orientation in ``steady_chart``).
     """
 
     kind: str
@@ -91,6 +92,7 @@ class Attractor:
     frames: dict | None = None
     wall_time_s: float = 0.0
     y_steady: object = None
+    steady_chart: object = None  # (internal) the orientation chart of ``y_steady`` (None: the body's; orientation.py)
     y_cross: object = None  # (internal) the base orbit's crossing state: the next drive's start (continuation)
     self_contact: bool = False
     complete: bool = False  # every level and the tolerance check converged
@@ -324,7 +326,7 @@ def find_attractor(swimmer, numerics, dae, y_star, lam_guess: complex, *, deadli
             msg += "; the values are the last cycle's, provisional"
         return Attractor(base.kind, msg, cycles=len(base.cycles), levels=tuple(recs), mode=mrec,
                          wall_time_s=time.perf_counter() - t0, self_contact=contact,
-                         y_steady=in_rest_gauge(base, base.y_steady), values=prov, complete=False, provisional=bool(prov))
+                         y_steady=None, values=prov, complete=False, provisional=bool(prov))
     # the refined levels, each from the coarser orbit
     per_level = [(dae, base, vals0)]
     stars = [np.asarray(y_star, float)]
@@ -455,7 +457,7 @@ def _steady_attractor(swimmer, numerics, dae, y_star, base, settled, *, levels: 
         if not nr.converged:
             return Attractor(STEADY, f"{base.message}; Newton did not polish it ({nr.message}): not checked",
                              cycles=len(base.cycles), levels=tuple(recs), mode=mrec,
-                             wall_time_s=time.perf_counter() - t0)
+                             wall_time_s=time.perf_counter() - t0, y_steady=y0, steady_chart=ref.e_chart)
         stab = _S.assess(dae, nr.y)
         per = [_steady_values(dae, nr.y, y_star)]
     finally:
@@ -508,7 +510,7 @@ def _steady_attractor(swimmer, numerics, dae, y_star, base, settled, *, levels: 
     recs[1:1] = [dict(nodes=n, role="level", attractor=STEADY, method="newton", **v) for n, v in zip(nodes[1:], per[1:])]
     return Attractor(STEADY, msg, values=values, error_estimate=err if complete else {}, error_terms=terms,
                      cycles=len(base.cycles), levels=tuple(recs), mode=mrec, wall_time_s=time.perf_counter() - t0,
-                     complete=complete, provisional=False)
+                     complete=complete, provisional=False, y_steady=nr.y, steady_chart=ref.e_chart)
 
 
 def hopf_multiplier(sigma: float, period: float) -> float:
