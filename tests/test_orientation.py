@@ -188,3 +188,26 @@ def test_a_campaign_row_keeps_another_steady_states_values():
     r = _row(camp, {}, "k", rec("steady", dict(U=1.0608e-2, attractor="steady", U_mean=1.0608e-2, delta_U_mean=1e-4,
                                                 amplitude=0.0, cycles=0)))
     assert r["U_mean"] == 1.0608e-2 and math.isnan(r["delta_U_mean"]) and math.isnan(r["err_est_delta_U_mean"])
+
+
+def test_the_crossing_gauge_keeps_an_unstable_steady_state_it_cannot_orient():
+    """Frames: a crossing gauge whose chart lies 150 deg from the unstable steady state's orientation holds that
+    state's shape and twist (as the rest gauge's: the frames are the same) with no orientation coordinates (nan,
+    so a growth jump from it is refused, extrapolation.scale_deviation); one 30 deg off converts it exactly."""
+    from rodsim.dynamics.extrapolation import scale_deviation
+    from rodsim.dynamics.frames import Frames
+
+    d, y, _ = _dae_and_state(3)
+    far = dataclasses.replace(d.ref, e_chart=O.centred(_unit(150.0, 0.0)))
+    fr = Frames(d, y, start_ref=far)
+    assert np.all(np.isnan(fr.y_star[d.ie]))
+    keep = np.setdiff1d(np.arange(d.n), d.ie)
+    assert np.array_equal(fr.y_star[keep], y[keep])
+    with pytest.raises(ValueError):
+        d.ref = far
+        scale_deviation(d, fr.y_star, y, 2.0)
+    d.ref = fr.rest
+    near = dataclasses.replace(d.ref, e_chart=O.centred(_unit(30.0, 0.0)))
+    fr = Frames(d, y, start_ref=near)
+    e = O.vector(*fr.y_star[d.ie], near.e_chart)
+    assert np.abs(e - O.vector(*y[d.ie])).max() < 1e-15

@@ -83,13 +83,24 @@ class Frames:
         self.rest = dae.ref
         self.anchor = dae.ref if start_ref is None else start_ref
         self.y_star_rest = np.array(y_star, float)
-        self.y_star = convert(dae, self.y_star_rest, self.rest, self.anchor)
+        self.y_star = self._star_in(self.anchor)
         self.rebases = 0  # of the integration reference (each an IDA restart)
         self.anchor_rebases = 0
         self.rest_turn_max = 0.0  # the largest edge turn from the rest tangents at a re-base (rad)
         self.carried = 0  # re-bases with transported directors (no restart)
         self.charts = 0  # re-centred orientation charts of the integration reference (each an IDA restart)
         self.anchor_charts = 0
+
+    def _star_in(self, ref):
+        """The unstable steady state in ``ref``'s gauge; where ``ref``'s chart cannot hold its orientation (a swimmer
+        that turned over), its shape with no orientation coordinates (``nan``: a growth jump from it is refused)."""
+        try:
+            return convert(self.dae, self.y_star_rest, self.rest, ref)
+        except _chart.ChartError:
+            ys = np.array(convert(self.dae, self.y_star_rest, self.rest,
+                                  dataclasses.replace(ref, e_chart=self.rest.e_chart)), float)
+            ys[self.dae.ie] = math.nan
+            return ys
 
     def X(self, y):
         return self.dae.unpack(y).X
@@ -156,12 +167,7 @@ class Frames:
             except _chart.ChartError:
                 break
         states[:] = kept[::-1]
-        try:
-            self.y_star = convert(self.dae, self.y_star_rest, self.rest, new)
-        except _chart.ChartError:
-            ys = convert(self.dae, self.y_star_rest, self.rest, dataclasses.replace(new, e_chart=self.rest.e_chart))
-            ys[self.dae.ie] = math.nan
-            self.y_star = ys
+        self.y_star = self._star_in(new)
         self.anchor = new
         self.anchor_charts += 1
         return True
@@ -213,7 +219,7 @@ class Frames:
         for k, y in enumerate(states):
             states[k] = convert(self.dae, y, self.anchor, new)
         y_cross = convert(self.dae, y_cross, self.anchor, new)
-        self.y_star = convert(self.dae, self.y_star_rest, self.rest, new)
+        self.y_star = self._star_in(new)
         self.anchor = new
         self.anchor_rebases += 1
         return y_cross
