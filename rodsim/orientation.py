@@ -9,8 +9,8 @@ and its rows are the chart's first two components of ``de/dt + Omega x e = 0``:
 ``xdot + (Omega' x e')_x = 0``, ``ydot + (Omega' x e')_y = 0`` with ``Omega' = C^T Omega``,
 ``e' = C^T e`` (docs/free_motion.md). The body-frame chart (``C = I``, the rows as they were) covers
 tilts below 90 deg only, and its rows turn singular towards 90 deg (``de_z/dx = -x / e_z``): a whirling
-free swimmer past ~1.3 P_c tilts further (abf at 1.5 P_c: a mean tilt of 59 deg after 335 cycles, where IDA
-stopped; docs/attractor.md 4.1). An attractor search therefore re-centres the chart on the current
+free swimmer past ~1.4 P_c turns over through it (abf, 98 nodes: between 1.40 and 1.45 P_c; at 1.5 P_c IDA
+stopped at 89.99 deg of tilt after 348 cycles; docs/attractor.md 2.8.1, 3.3). An attractor search therefore re-centres the chart on the current
 ``e`` once ``e`` is :data:`CHART_TURN` from the chart's pole (:class:`rodsim.dynamics.frames.Frames`), the
 chart travelling with the rod's reference (:attr:`rodsim.rod.reference.RodReference.e_chart`) as its
 gauge does. A run that never tilts past :data:`CHART_TURN` keeps ``C = None``: the same path, bit for bit.
