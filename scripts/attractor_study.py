@@ -62,6 +62,17 @@ def _at(sw0, P, nu, prev=None):
     return d, nr.y, S.assess(d, nr.y), to_phys(d, nr.y)
 
 
+def continued(sw0, P, nu, path=(0.05, 8.0, 10, 8)):
+    """The steady state at ``P`` by continuation from far below (``_at``'s result there): ``path = (lo, mid, n1,
+    n2)`` takes ``n1`` log-spaced steps from ``lo`` to ``mid``, then ``n2`` from ``mid`` to ``P`` (abf free's by
+    default)."""
+    lo, mid, n1, n2 = path
+    prev = None
+    for p in list(np.geomspace(lo, mid, n1)) + list(np.geomspace(mid, P, n2)):
+        d, y, st, prev = _at(sw0, p, nu, prev)
+    return d, y, st, prev
+
+
 def critical_P(sw0, nu, lo, hi, bisect=12):
     """``P_c``: the rightmost eigenvalue's real part through zero, by continuation from small P and bisection."""
     prev = None

@@ -18,9 +18,7 @@ import time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
-
-from attractor_study import _at, case_setup  # noqa: E402
+from attractor_study import case_setup, continued  # noqa: E402
 from rodsim.dynamics import find_attractor  # noqa: E402
 from rodsim.dynamics import trajectory as _trajectory  # noqa: E402
 from rodsim.dynamics.contact import gap  # noqa: E402
@@ -46,10 +44,7 @@ def main():
     if args.far_edge_turn is not None:
         _trajectory.FAR_EDGE_TURN = args.far_edge_turn
     sw0, nu, nu1 = case_setup(args.case, args.alpha, args.intervals_per_turn)
-    lo, mid, n1, n2 = PATH[args.case]
-    prev = None
-    for P in list(np.geomspace(lo, mid, n1)) + list(np.geomspace(mid, args.P, n2)):
-        d, y, st, prev = _at(sw0, P, nu1, prev)
+    d, y, st, _ = continued(sw0, args.P, nu1, PATH[args.case])
     lam = complex(st.growth_rate, st.growth_frequency) / d.scales.rate
     print(f"# {args.case}, {nu1.nodes} nodes, P = {args.P:g}: Re lambda {st.growth_rate:.6g} 1/s, "
           f"Re lambda T = {2 * math.pi * lam.real / abs(lam.imag):.3g}", flush=True)

@@ -24,7 +24,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from attractor_study import _at, case_setup  # noqa: E402
+from attractor_study import case_setup, continued  # noqa: E402
 from rodsim.dynamics import find_attractor  # noqa: E402
 
 
@@ -40,9 +40,7 @@ def main():
     ap.add_argument("--rtol", type=float, default=None)
     args = ap.parse_args()
     sw0, nu, nu1 = case_setup("abf-free")
-    prev = None
-    for P in list(np.geomspace(0.05, 8.0, 10)) + list(np.geomspace(8.0, args.P, 8)):
-        d, y, st, prev = _at(sw0, P, nu1, prev)
+    d, y, st, _ = continued(sw0, args.P, nu1)
     lam = complex(st.growth_rate, st.growth_frequency) / d.scales.rate
     print(f"# abf free, {nu1.nodes} nodes, P = {args.P:g}: Re lambda {st.growth_rate:.6g} 1/s, Im lambda "
           f"{st.growth_frequency:.6g} rad/s", flush=True)

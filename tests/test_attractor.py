@@ -44,6 +44,15 @@ def _at(sw0, P, nu, prev=None):
     return d, nr.y, S.assess(d, nr.y), to_phys(d, nr.y)
 
 
+def _continued(sw0, P, nu, n=12, lo=0.05, mid=8.0):
+    """``_at`` at ``P`` by continuation from far below: 10 log-spaced steps from ``lo`` to ``mid``, ``n`` on to ``P``
+    (abf free's path)."""
+    prev = None
+    for p in list(np.geomspace(lo, mid, 10)) + list(np.geomspace(mid, P, n)):
+        d, y, st, prev = _at(sw0, p, nu, prev)
+    return d, y, st, prev
+
+
 def _critical(sw0, nu, lo, hi):
     """P where the rightmost eigenvalue's real part crosses zero (bisection in log P to 1e-4) and the state below."""
     prev = None

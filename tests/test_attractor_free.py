@@ -22,7 +22,7 @@ from rodsim.dynamics import returnmap as rm
 from rodsim.dynamics import trajectory as tr
 from rodsim.params import Numerics
 
-from test_attractor import _at
+from test_attractor import _continued
 
 pytestmark = pytest.mark.slow
 
@@ -35,9 +35,7 @@ def free():
     sw0 = rodsim.preset("abf", motion="free")
     nu = Numerics()
     nu1 = dataclasses.replace(nu, nodes=nu.nodes_for(sw0), extrapolate=False)
-    prev = None
-    for p in list(np.geomspace(0.05, 8.0, 10)) + list(np.geomspace(8.0, P, 8)):
-        d, y, st, prev = _at(sw0, p, nu1, prev)
+    d, y, st, _ = _continued(sw0, P, nu1, n=8)
     lam = complex(st.growth_rate, st.growth_frequency) / d.scales.rate
     a = find_attractor(d.swimmer, nu1, d, y, lam, deadline=time.perf_counter() + WALL, levels=False)
     return d, y, lam, a
@@ -89,9 +87,7 @@ def coarse():
     nu = Numerics(intervals_per_turn=12)
     nu1 = dataclasses.replace(nu, intervals_per_turn=nu.per_turn(sw0), extrapolate=False)
     nu1 = dataclasses.replace(nu1, nodes=nu1.nodes_for(sw0))
-    prev = None
-    for p in list(np.geomspace(0.05, 8.0, 10)) + list(np.geomspace(8.0, 1.2 * P_C_98, 12)):
-        d, y, st, prev = _at(sw0, p, nu1, prev)
+    d, y, st, _ = _continued(sw0, 1.2 * P_C_98, nu1)
     lam = complex(st.growth_rate, st.growth_frequency) / d.scales.rate
     return d, find_attractor(d.swimmer, nu1, d, y, lam, deadline=time.perf_counter() + WALL, levels=False), y, lam
 
@@ -175,9 +171,7 @@ def test_free_motion_at_1_5_pc_turns_over_to_the_stable_steady_state_of_the_reve
     nu = dataclasses.replace(nu, intervals_per_turn=nu.per_turn(sw0))
     nu1 = dataclasses.replace(nu, nodes=nu.nodes_for(sw0), extrapolate=False)
     P = 1.5 * P_C_98
-    prev = None
-    for p in list(np.geomspace(0.05, 8.0, 10)) + list(np.geomspace(8.0, P, 12)):
-        d, y, st, prev = _at(sw0, p, nu1, prev)
+    d, y, st, _ = _continued(sw0, P, nu1)
     lam = complex(st.growth_rate, st.growth_frequency) / d.scales.rate
     sw = scaled(sw0, P / sw0.P)
     a = find_attractor(sw, nu, d, y, lam, deadline=time.perf_counter() + WALL, levels=True)

@@ -131,19 +131,15 @@ def test_a_swimmer_that_turned_over_is_polished_to_the_steady_state_of_the_rever
     nu = dataclasses.replace(nu, intervals_per_turn=nu.per_turn(sw0))
     P = 18.81  # 1.5 x P_c at 98 nodes (12.541)
     sw = scaled(sw0, P / sw0.P)
-    d = SwimmerDAE(sw, dataclasses.replace(nu, nodes=nu.nodes_for(sw), extrapolate=False))
-    assert d.N == 98
-    from test_attractor import _at
+    from test_attractor import _continued
 
-    prev = None
-    for p in list(np.geomspace(0.05, 8.0, 10)) + list(np.geomspace(8.0, P, 12)):
-        d, y_star, st, prev = _at(sw0, p, dataclasses.replace(nu, nodes=98, extrapolate=False), prev)
+    nu98 = dataclasses.replace(nu, nodes=nu.nodes_for(sw), extrapolate=False)
+    d, y_star, st, _ = _continued(sw0, P, nu98)
+    assert d.N == 98
     assert st.verdict == "unstable"
     rev = rodsim.run(dataclasses.replace(sw, torque=-sw.torque), nu)
     assert rev.status == "steady" and rev.stability["verdict"] == "stable", rev.message
-    sw0_rev, prev = dataclasses.replace(sw0, torque=-sw0.torque), None
-    for p in list(np.geomspace(0.05, 8.0, 10)) + list(np.geomspace(8.0, P, 12)):
-        d_rev, y_rev, _, prev = _at(sw0_rev, p, dataclasses.replace(nu, nodes=98, extrapolate=False), prev)
+    d_rev, y_rev, _, _ = _continued(dataclasses.replace(sw0, torque=-sw0.torque), P, nu98)
     e_rev = d_rev.kinematics_of(y_rev[d_rev.kin_idx])[2]
     C = O.centred(_unit(150.0, 20.0))
     y_flip = np.array(y_rev)

@@ -468,18 +468,18 @@ def _steady_attractor(swimmer, numerics, dae, y_star, base, settled, *, levels: 
         for N in numerics.level_nodes(swimmer)[1:]:
             d = SwimmerDAE(swimmer, dataclasses.replace(numerics, nodes=N))
             ns = newton_steady(d, interpolate_state(prev_dae, prev_star, d), tol=numerics.newton_tol)
+            # the interpolation copies the kinematic block and reads only the shape: the orientation keeps its chart
+            y_in = interpolate_state(prev_dae, prev_y, d)
             d_rest = d.ref
             d.ref = dataclasses.replace(d_rest, e_chart=ref.e_chart)
-            prev_ref, prev_dae.ref = prev_dae.ref, dataclasses.replace(prev_dae.ref, e_chart=ref.e_chart)
             try:
-                nl = newton_steady(d, interpolate_state(prev_dae, prev_y, d), tol=numerics.newton_tol)
+                nl = newton_steady(d, y_in, tol=numerics.newton_tol)
+                ok = ns.converged and nl.converged
+                if ok:
+                    per.append(_steady_values(d, nl.y, ns.y))
+                    nodes.append(N)
             finally:
-                prev_dae.ref = prev_ref
-            ok = ns.converged and nl.converged
-            if ok:
-                per.append(_steady_values(d, nl.y, ns.y))
-                nodes.append(N)
-            d.ref = d_rest
+                d.ref = d_rest
             if not ok:
                 notes.append(f"level N = {N}: Newton did not converge "
                              f"({(ns if not ns.converged else nl).message})")

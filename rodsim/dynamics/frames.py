@@ -127,11 +127,9 @@ class Frames:
         self.rest_turn_max = max(self.rest_turn_max, _g.edge_turn(self.rest, X))
         return convert(self.dae, y, old, self.dae.ref)
 
-    def _pole_angle(self, y, ref) -> float:
-        """The angle of ``y``'s orientation (in the integration reference's gauge) from ``ref``'s chart pole."""
-        e = _chart.vector(*np.asarray(y, float)[self.dae.ie], self.dae.ref.e_chart)
-        C = ref.e_chart
-        return math.acos(max(-1.0, min(1.0, float(e[2] if C is None else C[:, 2] @ e))))
+    def _orientation(self, y) -> np.ndarray:
+        """The body-frame orientation ``e`` of ``y``, a state in the integration reference's gauge."""
+        return _chart.vector(*np.asarray(y, float)[self.dae.ie], self.dae.ref.e_chart)
 
     def chart_far(self, y) -> bool:
         """Free magnetic motion: the orientation of the sample ``y`` lies :data:`~rodsim.orientation.CHART_TURN`
@@ -141,8 +139,7 @@ class Frames:
     def rechart(self, y):
         """Re-centre the integration reference's orientation chart on the sample ``y``; returns ``y`` in it."""
         old = self.dae.ref
-        e = _chart.vector(*np.asarray(y, float)[self.dae.ie], old.e_chart)
-        self.dae.ref = dataclasses.replace(old, e_chart=_chart.centred(e))
+        self.dae.ref = dataclasses.replace(old, e_chart=_chart.centred(self._orientation(y)))
         self.charts += 1
         return convert(self.dae, y, old, self.dae.ref)
 
@@ -156,9 +153,12 @@ class Frames:
         nodes: a crossing 90.2 deg from one at 71 deg of tilt). An unstable steady state it cannot hold keeps its
         shape and has no orientation coordinates (``nan``): a growth jump from it is then refused (the
         orientation would leave its chart: :func:`rodsim.dynamics.extrapolation.scale_deviation`)."""
-        if self.dae.ie is None or self._pole_angle(y, self.anchor) <= _chart.CHART_TURN:
+        if self.dae.ie is None:
             return False
-        e = _chart.vector(*np.asarray(y, float)[self.dae.ie], self.dae.ref.e_chart)
+        e = self._orientation(y)
+        C = self.anchor.e_chart
+        if math.acos(max(-1.0, min(1.0, float(e[2] if C is None else C[:, 2] @ e)))) <= _chart.CHART_TURN:
+            return False
         new = dataclasses.replace(self.anchor, e_chart=_chart.centred(e))
         kept = []
         for s in reversed(states):
@@ -279,4 +279,4 @@ def settled_state(la):
     to = fr.rest if ref.e_chart is None else dataclasses.replace(fr.rest, e_chart=ref.e_chart)
     if ref is not fr.rest and fr.rest_turn(y) > MAX_EDGE_TURN:
         return None
-    return (y if ref is fr.rest else convert(fr.dae, y, ref, to)), to
+    return convert(fr.dae, y, ref, to), to
