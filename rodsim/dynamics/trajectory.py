@@ -173,7 +173,7 @@ class LevelAttractor:
 def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadline: float, rtol: float,
            linear_start: bool = True, max_cycles: int = MAX_CYCLES, keep_last: bool = True,
            policy: str = "auto", on_cycle=None, plane=None, multiplier_prior: float = math.nan,
-           multiplier_floor: float = math.nan, start_ref=None) -> LevelAttractor:
+           multiplier_floor: float = math.nan, start_ref=None, samples: int | None = None) -> LevelAttractor:
     """:func:`_follow`, once more with the other Newton policy when IDA stops before the first cycle.
 
     ``auto`` starts with the stored Jacobian, so its retry takes the iterate's, and the other way round.
@@ -187,14 +187,14 @@ def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadl
     out = _follow(dae, numerics, y_star, y_start, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
                   linear_start=linear_start, max_cycles=max_cycles, keep_last=keep_last, policy=policy,
                   on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior,
-                  multiplier_floor=multiplier_floor, start_ref=start_ref)
+                  multiplier_floor=multiplier_floor, start_ref=start_ref, samples=samples)
     first = "stored" if policy == "auto" else policy
     other = "iterate" if first == "stored" else "stored"
     if out.ida_failed and not out.cycles and time.perf_counter() < deadline:
         again = _follow(dae, numerics, y_star, y_start, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
                         linear_start=linear_start, max_cycles=max_cycles, keep_last=keep_last, policy=other,
                         on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior,
-                        multiplier_floor=multiplier_floor, start_ref=start_ref)
+                        multiplier_floor=multiplier_floor, start_ref=start_ref, samples=samples)
         again.message += f" (retried with the {other} Jacobian: {out.message})"
         return again
     return out
@@ -203,7 +203,7 @@ def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadl
 def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadline: float, rtol: float,
             linear_start: bool = True, max_cycles: int = MAX_CYCLES, keep_last: bool = True,
             policy: str = "auto", on_cycle=None, plane=None, multiplier_prior: float = math.nan,
-            multiplier_floor: float = math.nan, start_ref=None) -> LevelAttractor:
+            multiplier_floor: float = math.nan, start_ref=None, samples: int | None = None) -> LevelAttractor:
     """The attractor reached from ``y_start`` on ``dae`` (see the module docstring).
 
     Parameters
@@ -228,11 +228,13 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
         (:attr:`LevelAttractor.tail_factor`).
     start_ref : the reference whose gauge ``y_start``'s twist angles are in (an earlier search's
         :attr:`LevelAttractor.ref`); default ``dae.ref``. ``y_star`` is in ``dae.ref``'s.
+    samples : samples per expected period (default :data:`SAMPLES_PER_PERIOD`; a return-map evaluation of
+        :mod:`rodsim.dynamics.orbit` takes more).
     """
     t_wall = time.perf_counter()
     out = LevelAttractor(UNSETTLED, "", dae, np.array(y_star, float), multiplier_prior=float(multiplier_prior),
                          multiplier_floor=float(multiplier_floor))
-    dt = period / SAMPLES_PER_PERIOD
+    dt = period / (samples or SAMPLES_PER_PERIOD)
     observer = Observer(dae, y_star)
     sw = dae.swimmer
     L = dae.scales.length
