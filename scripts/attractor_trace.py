@@ -25,7 +25,8 @@ from rodsim.dynamics.contact import gap  # noqa: E402
 from rodsim.steady.ida import max_edge_turn  # noqa: E402
 
 #: the continuation's path (P from far below up to the bracket; then fine steps to the target)
-PATH = {"rotation": (50.0, 5e3, 12, 24), "abf": (0.05, 5.0, 10, 12), "salmonella": (0.01, 0.5, 10, 12)}
+PATH = {"rotation": (50.0, 5e3, 12, 24), "abf": (0.05, 5.0, 10, 12), "salmonella": (0.01, 0.5, 10, 12),
+        "abf-free": (0.05, 8.0, 10, 8)}
 
 
 def main():

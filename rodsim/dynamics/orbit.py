@@ -35,8 +35,6 @@ VERIFY_CYCLES = 3
 #: restarts from it, so that error moves the fixed point by itself over ``1 - mu``. Measured (abf 1.2 P_c, 50 nodes,
 #: mu = 0.998): plain cycles from the fixed point drift by 2.1e-8 L per cycle at 64, 2.6e-9 L at 256
 SAMPLES = 256
-#: a stability verdict needs a Krylov space of at least this many vectors (:attr:`Shooting.stable`)
-STABLE_MIN_DIM = 3
 #: the difference step is at most this fraction of the shortest edge (a node moved by 1e-3 L on the held helix's
 #: 0.0103 L edges turns an edge by 0.1 rad: IDA could not start on that, t = 0.098)
 FD_EDGE = 0.01
@@ -55,7 +53,8 @@ class Shooting:
     map's one cycle); ``residual`` ``|P(x) - x|``
     and ``step`` the last Newton step, both as the max over the shape unknowns over the amplitude (the step
     bounds the remaining distance to the fixed point); ``multipliers`` the Ritz values of ``M`` of the last
-    Krylov space, largest modulus first; ``evaluations`` the cycles integrated.
+    Krylov space, largest modulus first: estimates, no stability verdict (measured 1.060 and 1.012 where the
+    search's approach showed multipliers below one, docs/attractor.md 2.10); ``evaluations`` the cycles integrated.
     """
 
     converged: bool
@@ -70,15 +69,6 @@ class Shooting:
     evaluations: int = 0
     wall_time_s: float = 0.0
     history: list = field(default_factory=list)  # (iteration, residual, step, krylov dimension)
-
-    @property
-    def stable(self) -> bool | None:
-        """The orbit attracts: every computed multiplier inside the unit circle; ``None`` from a Krylov space of
-        fewer than :data:`STABLE_MIN_DIM` vectors, whose Ritz values are crude (measured 1.060 where the search's
-        multiplier was 0.984, docs/attractor.md 2.10)."""
-        if self.multipliers.size < STABLE_MIN_DIM:
-            return None
-        return float(np.max(np.abs(self.multipliers))) < 1.0
 
 
 def return_map(dae, numerics, y_star, x, *, ref, plane, sigma, period, rtol, deadline, samples=None):

@@ -2,8 +2,8 @@
 
 Newton on ``G(x) = P(x) - x`` does not care how slowly iterating ``P`` converges: its steps are solved by GMRES,
 whose products ``(M - I) v`` (``M = dP/dx``) cost one evaluation of ``P`` each, by a one-sided difference. The
-Krylov space found on the way holds ``M``'s dominant eigenvalues (the Ritz values), i.e. the fixed point's
-multipliers. Pure over arrays; :mod:`rodsim.dynamics.orbit` applies it to the Poincare return map of the rod.
+Krylov space found on the way holds estimates of ``M``'s dominant eigenvalues (the Ritz values), the fixed point's
+multipliers, as accurate as the differences. Pure over arrays; :mod:`rodsim.dynamics.orbit` applies it to the Poincare return map of the rod.
 """
 
 from __future__ import annotations
