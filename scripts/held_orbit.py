@@ -72,6 +72,8 @@ def main():
     ap.add_argument("--state", required=True)
     ap.add_argument("--out", default=None, help="newton: save the orbit's crossing state here")
     ap.add_argument("--fd-step", type=float, default=FD_STEP)
+    ap.add_argument("--trust", type=float, default=float("inf"), help="newton: a step's size over the amplitude at most")
+    ap.add_argument("--newton-max", type=int, default=8)
     ap.add_argument("--samples", type=int, default=None, help="newton: samples per period of a return map (orbit.SAMPLES)")
     args = ap.parse_args()
     if args.samples:
@@ -98,7 +100,8 @@ def newton(args):
 
     sh = periodic_orbit(d, nu1, st["y_star"], st["y_cross"], ref=st["ref"], plane=st["plane"],
                         sigma=mode.lam.real, period=st["period"], rtol=st["rtol"] if args.rtol is None else args.rtol,
-                        deadline=time.perf_counter() + args.wall, fd_step=args.fd_step, on_step=on_step)
+                        deadline=time.perf_counter() + args.wall, fd_step=args.fd_step, on_step=on_step,
+                        trust=args.trust, newton_max=args.newton_max)
     mu = sh.multipliers
     if sh.converged:
         for k, c in enumerate(sh.level.cycles):

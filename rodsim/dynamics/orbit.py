@@ -86,7 +86,8 @@ def return_map(dae, numerics, y_star, x, *, ref, plane, sigma, period, rtol, dea
 
 def periodic_orbit(dae, numerics, y_star, x0, *, ref, plane, sigma: float, period: float, rtol: float,
                    deadline: float, tol: float = CYCLE_TOL, newton_max: int = NEWTON_MAX,
-                   krylov_max: int = KRYLOV_MAX, fd_step: float = FD_STEP, on_step=None, counters=None) -> Shooting:
+                   krylov_max: int = KRYLOV_MAX, fd_step: float = FD_STEP, trust: float = math.inf, on_step=None,
+                   counters=None) -> Shooting:
     """The fixed point of the return map near the crossing state ``x0`` by Newton-Krylov (:func:`fixed_point`).
 
     Parameters
@@ -94,7 +95,7 @@ def periodic_orbit(dae, numerics, y_star, x0, *, ref, plane, sigma: float, perio
     x0, ref, plane : a crossing state of a search, its gauge (:attr:`LevelAttractor.ref`) and its section plane
         (:attr:`LevelAttractor.plane`).
     sigma, period, rtol : as for :func:`~rodsim.dynamics.trajectory.follow`.
-    tol, newton_max, krylov_max, fd_step : as for :func:`fixed_point`; the norm is the max over the shape unknowns
+    tol, newton_max, krylov_max, fd_step, trust : as for :func:`fixed_point`; the norm is the max over the shape unknowns
         over the amplitude (the distance of the shape from the unstable steady state's).
     on_step : optional ``on_step(iteration, residual, step, krylov_dim, level)`` after every Newton step.
     counters : optional :class:`~rodsim.steady.ida.Counters` that IDA's work of every cycle is added to.
@@ -154,7 +155,8 @@ def periodic_orbit(dae, numerics, y_star, x0, *, ref, plane, sigma: float, perio
         # in the unknowns' units (displacements over dae.eps)
         h_edge = FD_EDGE * float(np.min(np.linalg.norm(np.diff(dae.unpack(x).X, axis=0), axis=1))) / dae.eps
         fp = fixed_point(P_D, x[D], size=size, amplitude=amp_of, tol=tol, newton_max=newton_max,
-                         krylov_max=krylov_max, fd_step=fd_step, step_max=h_edge, on_accept=accept, on_step=report,
+                         krylov_max=krylov_max, fd_step=fd_step, step_max=h_edge, trust=trust, on_accept=accept,
+                         on_step=report,
                          errors=(ShootingFailure,))
     except ShootingFailure as e:
         la = last.get("la")

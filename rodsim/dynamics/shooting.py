@@ -48,8 +48,8 @@ class FixedPoint:
 
 
 def fixed_point(P, x0, *, size, amplitude, tol: float = CYCLE_TOL, newton_max: int = NEWTON_MAX,
-                krylov_max: int = KRYLOV_MAX, fd_step: float = FD_STEP, step_max: float = math.inf, on_accept=None,
-                on_step=None, errors: tuple = ()) -> FixedPoint:
+                krylov_max: int = KRYLOV_MAX, fd_step: float = FD_STEP, step_max: float = math.inf,
+                trust: float = math.inf, on_accept=None, on_step=None, errors: tuple = ()) -> FixedPoint:
     """``P(x) = x`` by Newton-Krylov with backtracking; the products ``(M - I) v`` by one-sided differences.
 
     Parameters
@@ -62,6 +62,7 @@ def fixed_point(P, x0, *, size, amplitude, tol: float = CYCLE_TOL, newton_max: i
         for the measured one. (A residual below ``tol`` alone is not enough where ``mu`` is near one: measured on
         abf 1.2 P_c, 50 nodes, a residual of 5.4e-6 at 2.5e-3 from the orbit.)
     fd_step : the difference step's ``size`` over the amplitude (:data:`FD_STEP`), and at most ``step_max``.
+    trust : a Newton step's ``size`` over the amplitude is at most this (the step is shortened to it first).
     errors : exception types of a failed evaluation of ``P``: a difference is retried with a step 4x shorter (twice),
         a Newton step is halved as if the residual had grown; anything else propagates.
     on_accept : optional ``on_accept(x)`` when an iterate is taken (before the next products from it).
@@ -93,7 +94,8 @@ def fixed_point(P, x0, *, size, amplitude, tol: float = CYCLE_TOL, newton_max: i
 
         s, ritz, m = _gmres(matvec, -G, KRYLOV_TOL, krylov_max)
         # backtracking on |G|: the full step unless it makes the residual grow
-        lam = 1.0
+        sz = size(s) / amplitude(x)
+        lam = min(1.0, trust / sz) if sz > 0 else 1.0
         for k in range(4):
             xn = x + lam * s
             try:
