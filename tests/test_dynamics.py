@@ -5,7 +5,6 @@ from __future__ import annotations
 
 # approx(..., abs=0): every comparison here is purely relative (the guard of tests/conftest.py, issue 25)
 
-import dataclasses
 import math
 
 import numpy as np
@@ -373,8 +372,8 @@ def test_the_compiled_monitor_flags_and_measures_what_the_numpy_one_does():
         with kernels.use(choice):
             m = C.ContactMonitor(t, r)
             seen = []
-            for X in shapes:
-                seen.append((m.check(X), m.closest))
+            for pts in shapes:
+                seen.append((m.check(pts), m.closest))
                 if seen[-1][0] is not None:
                     m.reset()
             out[choice] = seen
