@@ -1,12 +1,14 @@
 """The held rotating helix's orbit past its Hopf point: the attractor search, then Newton on the return map.
 
 Stage ``approach`` runs the level's search (docs/attractor.md 2.4) for ``--wall`` seconds from the unstable
-steady state and saves its last crossing state (with its gauge and section plane) to ``--state``; stage
+steady state and saves its last crossing state (with its gauge and section plane) to ``--state``; ``continue``
+goes on from such a state (saving to ``--out``); stage
 ``newton`` loads it and solves ``P(x) = x`` for the Poincare return map by Newton-Krylov
 (:mod:`rodsim.dynamics.shooting`).
 
     PYTHONPATH=. python scripts/held_orbit.py approach --P 18070 --wall 1100 --state held15.pkl
-    PYTHONPATH=. python scripts/held_orbit.py newton --P 18070 --state held15.pkl
+    PYTHONPATH=. python scripts/held_orbit.py continue --P 18070 --wall 3600 --state held15.pkl --out held15b.pkl
+    PYTHONPATH=. python scripts/held_orbit.py newton --P 18070 --rtol 1e-8 --state held15.pkl
 """
 
 from __future__ import annotations
@@ -37,9 +39,13 @@ def setup(args):
     return sw0, nu1, d, y, mode
 
 
-def approach(args):
+def approach(args, cont=False):
     sw0, nu1, d, y, mode = setup(args)
     period = mode.period
+    st = None
+    if cont:
+        with open(args.state, "rb") as f:
+            st = pickle.load(f)
     print(f"# {args.case}, {nu1.nodes} nodes, P = {args.P:g}: lambda {mode.lam} (DAE units), T {period:.7g}", flush=True)
 
     def on_cycle(c, g, rec):
@@ -50,19 +56,27 @@ def approach(args):
 
     t0 = time.perf_counter()
     mu = hopf_multiplier(mode.lam.real, period)
-    y0 = start_state(d, y, mode, START_FRACTION * _steady_scale(d, y), sign=1.0)
-    la = follow(d, nu1, y, y0, sigma=mode.lam.real, period=period, deadline=time.perf_counter() + args.wall,
-                rtol=args.rtol or 1e-8, on_cycle=on_cycle, multiplier_prior=mu, multiplier_floor=mu)
+    if st is None:
+        y0 = start_state(d, y, mode, START_FRACTION * _steady_scale(d, y), sign=1.0)
+        la = follow(d, nu1, y, y0, sigma=mode.lam.real, period=period, deadline=time.perf_counter() + args.wall,
+                    rtol=args.rtol or 1e-8, on_cycle=on_cycle, multiplier_prior=mu, multiplier_floor=mu)
+    else:  # on from a saved crossing state, in its gauge and on its section
+        y = st["y_star"]
+        la = follow(d, nu1, y, st["y_cross"], sigma=mode.lam.real, period=st["period"],
+                    deadline=time.perf_counter() + args.wall, rtol=args.rtol or st["rtol"], on_cycle=on_cycle,
+                    linear_start=False, plane=st["plane"], start_ref=st["ref"], multiplier_prior=mu,
+                    multiplier_floor=mu)
     print(f"# {la.kind} after {len(la.cycles)} cycles, {time.perf_counter() - t0:.0f} s: {la.message}", flush=True)
-    with open(args.state, "wb") as f:
+    out = args.out or args.state
+    with open(out, "wb") as f:
         pickle.dump(dict(y_cross=la.y_cross, ref=la.ref, plane=la.plane, y_star=la.y_star, P=args.P,
                          rtol=la.rtol_used, period=la.last_cycle.period if la.last_cycle else period,
-                         cycles=len(la.cycles), kind=la.kind), f)
+                         cycles=len(la.cycles) + (st["cycles"] if st else 0), kind=la.kind), f)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("stage", choices=["approach", "newton"])
+    ap.add_argument("stage", choices=["approach", "continue", "newton"])
     ap.add_argument("--case", default="rotation", choices=sorted(PATH))
     ap.add_argument("--P", type=float, required=True)
     ap.add_argument("--intervals-per-turn", type=int, default=12)
@@ -80,6 +94,8 @@ def main():
         _orbit.SAMPLES = args.samples
     if args.stage == "approach":
         approach(args)
+    elif args.stage == "continue":
+        approach(args, cont=True)
     else:
         newton(args)
 
