@@ -4,7 +4,7 @@ Stage ``approach`` runs the level's search (docs/attractor.md 2.4) for ``--wall`
 steady state and saves its last crossing state (with its gauge and section plane) to ``--state``; ``continue``
 goes on from such a state (saving to ``--out``); stage
 ``newton`` loads it and solves ``P(x) = x`` for the Poincare return map by Newton-Krylov
-(:mod:`rodsim.dynamics.shooting`).
+(:func:`rodsim.dynamics.orbit.periodic_orbit`).
 
     PYTHONPATH=. python scripts/held_orbit.py approach --P 18070 --wall 1100 --state held15.pkl
     PYTHONPATH=. python scripts/held_orbit.py continue --P 18070 --wall 3600 --state held15.pkl --out held15b.pkl
@@ -21,26 +21,17 @@ import time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from attractor_study import case_setup, continued  # noqa: E402
 from attractor_trace import PATH  # noqa: E402
-from rodsim.dynamics.attractor import _steady_scale, hopf_multiplier  # noqa: E402
-from rodsim.dynamics.mode import start_state, unstable_mode  # noqa: E402
+from orbit_check import level_search, unstable_level  # noqa: E402
 from rodsim.dynamics import orbit as _orbit  # noqa: E402
+from rodsim.dynamics.attractor import hopf_multiplier  # noqa: E402
 from rodsim.dynamics.orbit import periodic_orbit  # noqa: E402
 from rodsim.dynamics.shooting import FD_STEP  # noqa: E402
-from rodsim.dynamics.trajectory import START_FRACTION, follow  # noqa: E402
-
-
-def setup(args):
-    sw0, nu, nu1 = case_setup(args.case, None, args.intervals_per_turn)
-    d, y, st, _ = continued(sw0, args.P, nu1, PATH[args.case])
-    lam = complex(st.growth_rate, st.growth_frequency) / d.scales.rate
-    mode = unstable_mode(d, y, lam)
-    return sw0, nu1, d, y, mode
+from rodsim.dynamics.trajectory import follow  # noqa: E402
 
 
 def approach(args, cont=False):
-    sw0, nu1, d, y, mode = setup(args)
+    nu1, d, y, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
     period = mode.period
     st = None
     if cont:
@@ -55,14 +46,11 @@ def approach(args, cont=False):
                   f"period {c.period:.7g} t {time.perf_counter() - t0:.0f} s", flush=True)
 
     t0 = time.perf_counter()
-    mu = hopf_multiplier(mode.lam.real, period)
     if st is None:
-        y0 = start_state(d, y, mode, START_FRACTION * _steady_scale(d, y), sign=1.0)
-        la = follow(d, nu1, y, y0, sigma=mode.lam.real, period=period, deadline=time.perf_counter() + args.wall,
-                    rtol=args.rtol or 1e-8, on_cycle=on_cycle, multiplier_prior=mu, multiplier_floor=mu)
+        la = level_search(d, nu1, y, mode, wall=args.wall, rtol=args.rtol or 1e-8, on_cycle=on_cycle)
     else:  # on from a saved crossing state, in its gauge and on its section
-        y = st["y_star"]
-        la = follow(d, nu1, y, st["y_cross"], sigma=mode.lam.real, period=st["period"],
+        mu = hopf_multiplier(mode.lam.real, period)
+        la = follow(d, nu1, st["y_star"], st["y_cross"], sigma=mode.lam.real, period=st["period"],
                     deadline=time.perf_counter() + args.wall, rtol=args.rtol or st["rtol"], on_cycle=on_cycle,
                     linear_start=False, plane=st["plane"], start_ref=st["ref"], multiplier_prior=mu,
                     multiplier_floor=mu)
@@ -81,10 +69,12 @@ def main():
     ap.add_argument("--P", type=float, required=True)
     ap.add_argument("--intervals-per-turn", type=int, default=12)
     ap.add_argument("--wall", type=float, default=900.0)
-    ap.add_argument("--rtol", type=float, default=None, help="IDA's tolerance (approach: 1e-8; newton: the state's)")
+    ap.add_argument("--rtol", type=float, default=None,
+                    help="IDA's tolerance (approach: 1e-8; continue and newton: the state's)")
     ap.add_argument("--every", type=int, default=10)
     ap.add_argument("--state", required=True)
-    ap.add_argument("--out", default=None, help="newton: save the orbit's crossing state here")
+    ap.add_argument("--out", default=None,
+                    help="continue: save the last crossing state here (default --state); newton: the orbit's")
     ap.add_argument("--fd-step", type=float, default=FD_STEP)
     ap.add_argument("--trust", type=float, default=float("inf"), help="newton: a step's size over the amplitude at most")
     ap.add_argument("--newton-max", type=int, default=8)
@@ -103,7 +93,7 @@ def main():
 def newton(args):
     with open(args.state, "rb") as f:
         st = pickle.load(f)
-    sw0, nu1, d, y, mode = setup(args)
+    nu1, d, _, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
     print(f"# {args.case}, {nu1.nodes} nodes, P = {args.P:g}: from a crossing state after {st['cycles']} cycles "
           f"({st['kind']}), rtol {st['rtol']:.2g}", flush=True)
     t0 = time.perf_counter()

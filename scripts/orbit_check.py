@@ -27,6 +27,23 @@ from rodsim.dynamics.trajectory import START_FRACTION, follow  # noqa: E402
 QUANTITIES = ("U_mean", "omega_mean", "amplitude", "period", "force_mean")
 
 
+def unstable_level(case, P, intervals_per_turn=None, alpha=None):
+    """The case's base level at ``P``: its numerics, DAE, steady state (continued in P along ``PATH``) and
+    unstable mode."""
+    sw0, _, nu1 = case_setup(case, alpha, intervals_per_turn)
+    d, y, st, _ = continued(sw0, P, nu1, PATH[case])
+    return nu1, d, y, unstable_mode(d, y, complex(st.growth_rate, st.growth_frequency) / d.scales.rate)
+
+
+def level_search(d, nu1, y, mode, *, wall, rtol, on_cycle=None):
+    """The level's search from the perturbed start as :func:`rodsim.dynamics.find_attractor` runs it (the Hopf
+    normal form's multiplier as prior and floor of the tail)."""
+    mu = hopf_multiplier(mode.lam.real, mode.period)
+    y0 = start_state(d, y, mode, START_FRACTION * _steady_scale(d, y), sign=1.0)
+    return follow(d, nu1, y, y0, sigma=mode.lam.real, period=mode.period, deadline=time.perf_counter() + wall,
+                  rtol=rtol, on_cycle=on_cycle, multiplier_prior=mu, multiplier_floor=mu)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", default="abf", choices=sorted(PATH))
@@ -36,14 +53,10 @@ def main():
     ap.add_argument("--rtol", type=float, default=1e-6, help="the search's (attractor.ATTRACTOR_RTOL)")
     ap.add_argument("--wall", type=float, default=900.0)
     args = ap.parse_args()
-    sw0, nu, nu1 = case_setup(args.case, args.alpha, args.intervals_per_turn)
-    d, y, st, _ = continued(sw0, args.P, nu1, PATH[args.case])
-    mode = unstable_mode(d, y, complex(st.growth_rate, st.growth_frequency) / d.scales.rate)
+    nu1, d, y, mode = unstable_level(args.case, args.P, args.intervals_per_turn, args.alpha)
     mu = hopf_multiplier(mode.lam.real, mode.period)
     t0 = time.perf_counter()
-    y0 = start_state(d, y, mode, START_FRACTION * _steady_scale(d, y), sign=1.0)
-    la = follow(d, nu1, y, y0, sigma=mode.lam.real, period=mode.period, deadline=t0 + args.wall, rtol=args.rtol,
-                multiplier_prior=mu, multiplier_floor=mu)
+    la = level_search(d, nu1, y, mode, wall=args.wall, rtol=args.rtol)
     t1 = time.perf_counter()
     print(f"# {args.case}, {d.N} nodes, P = {args.P:g}: search {la.kind} after {len(la.cycles)} cycles, {t1 - t0:.1f} s "
           f"(multiplier {la.multiplier:.5g}, Hopf floor {mu:.5g}, tail {la.tail_factor:.4g}): {la.message}")

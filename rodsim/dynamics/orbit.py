@@ -5,7 +5,7 @@ of the level (:func:`rodsim.dynamics.trajectory.follow`) from a state on its sec
 so that every image is comparable. Its use: an independent check of an orbit the search accepted (how far the
 accepted crossing state is from the fixed point, against the search's ``cycles`` error term:
 ``scripts/orbit_check.py``), the orbit where the approach is too slow to integrate (``scripts/held_orbit.py``), and
-the return map's dominant multipliers (the orbit's stability). The search itself does not call it (2.10 says why).
+estimates of the return map's dominant multipliers. The search itself does not call it (2.10 says why).
 
 The unknowns are the differential ones (shape, twist, orientation): every start makes the algebraic ones
 consistent with them (:meth:`~rodsim.dynamics.stepper.Stepper.start`), so ``P`` does not depend on them.
@@ -75,7 +75,7 @@ def return_map(dae, numerics, y_star, x, *, ref, plane, sigma, period, rtol, dea
     """``P(x)``: the crossing state one cycle after ``x`` (gauge ``ref``, section ``plane``), and that cycle's
     level record (:class:`~rodsim.dynamics.trajectory.LevelAttractor`)."""
     la = _tr.follow(dae, numerics, y_star, x, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
-                linear_start=False, max_cycles=1, plane=plane, start_ref=ref, samples=samples)
+                    linear_start=False, max_cycles=1, plane=plane, start_ref=ref, samples=samples)
     if la.kind == SELF_CONTACT or not la.cycles:
         raise ShootingFailure(f"the return map did not close a cycle: {la.kind}, {la.message}")
     y = la.cycles[0].y_cross
@@ -86,8 +86,8 @@ def return_map(dae, numerics, y_star, x, *, ref, plane, sigma, period, rtol, dea
 
 def periodic_orbit(dae, numerics, y_star, x0, *, ref, plane, sigma: float, period: float, rtol: float,
                    deadline: float, tol: float = CYCLE_TOL, newton_max: int = NEWTON_MAX,
-                   krylov_max: int = KRYLOV_MAX, fd_step: float = FD_STEP, trust: float = math.inf, on_step=None,
-                   counters=None) -> Shooting:
+                   krylov_max: int = KRYLOV_MAX, fd_step: float = FD_STEP, trust: float = math.inf,
+                   on_step=None) -> Shooting:
     """The fixed point of the return map near the crossing state ``x0`` by Newton-Krylov (:func:`fixed_point`).
 
     Parameters
@@ -95,84 +95,63 @@ def periodic_orbit(dae, numerics, y_star, x0, *, ref, plane, sigma: float, perio
     x0, ref, plane : a crossing state of a search, its gauge (:attr:`LevelAttractor.ref`) and its section plane
         (:attr:`LevelAttractor.plane`).
     sigma, period, rtol : as for :func:`~rodsim.dynamics.trajectory.follow`.
-    tol, newton_max, krylov_max, fd_step, trust : as for :func:`fixed_point`; the norm is the max over the shape unknowns
-        over the amplitude (the distance of the shape from the unstable steady state's).
+    tol, newton_max, krylov_max, fd_step, trust : as for :func:`fixed_point`; the norm is the max over the shape
+        unknowns over the amplitude (the distance of the shape from the unstable steady state's).
     on_step : optional ``on_step(iteration, residual, step, krylov_dim, level)`` after every Newton step.
-    counters : optional :class:`~rodsim.steady.ida.Counters` that IDA's work of every cycle is added to.
     """
     t0 = time.perf_counter()
-    D = np.setdiff1d(np.arange(dae.n), np.asarray(dae.algebraic_idx))
     A = np.asarray(dae.algebraic_idx)
-    shape_star = _shape(dae, y_star)
+    D = np.setdiff1d(np.arange(dae.n), A)
+    # the shape unknowns (acceptance.shape) as positions in D: every one of them is differential
+    S = np.searchsorted(D, _shape(dae, np.arange(dae.n)).astype(np.int64))
+    shape_star = np.asarray(y_star, float)[D][S]
     count = [0]
-    last = {}
+    # the current iterate (its algebraic unknowns those its image made consistent), its image and that cycle
+    cur = {"x": np.array(x0, float)}
+    cur["y"] = cur["x"]
 
-    def P(xD, x_full):
+    def P(xD):
         count[0] += 1
-        x = x_full.copy()
+        x = cur["x"].copy()
         x[D] = xD
         # a difference or a Newton step along any direction of the unknowns stretches the stiff edges (a transient
         # IDA could not start on, measured on the held helix at 1 L: t = 0.098); the map is taken on the states
         # with the image's edge lengths, which a stretch decays to within a fraction of a cycle anyway
-        x = _x.keep_edge_lengths(dae, x, lengths["y"])
+        x = _x.keep_edge_lengths(dae, x, cur["y"])
         y, la = return_map(dae, numerics, y_star, x, ref=ref, plane=plane, sigma=sigma, period=period, rtol=rtol,
                            deadline=deadline, samples=SAMPLES)
-        last.update(y=y, la=la)
-        _add_counters(counters, la.counters)
-        return y
-
-    def size(vD):
-        v = np.zeros(dae.n)
-        v[D] = vD
-        return float(np.max(np.abs(_shape(dae, v))))
-
-    def amp_of(xD):
-        v = np.zeros(dae.n)
-        v[D] = xD
-        return max(float(np.max(np.abs(_shape(dae, v) - shape_star))), 1e-300)
-
-    x = np.array(x0, float)
-    holder = {"x": x}
-    lengths = {"y": x}
-
-    def P_D(xD):
-        y = P(xD, holder["x"])
+        cur["image"], cur["la"] = y, la
         return y[D]
 
     def accept(xD):
-        # the next evaluations start from this state with the algebraic unknowns its image made consistent
-        x_new = holder["x"].copy()
-        x_new[D] = xD
-        x_new[A] = last["y"][A]
-        holder["x"] = x_new
-        lengths["y"] = last["y"]
+        x = cur["x"].copy()
+        x[D] = xD
+        x[A] = cur["image"][A]
+        cur["x"], cur["y"] = x, cur["image"]
 
     def report(it, res, step, m):
         if on_step is not None:
-            on_step(it, res, step, m, last["la"])
+            on_step(it, res, step, m, cur["la"])
 
     try:
         # in the unknowns' units (displacements over dae.eps)
-        h_edge = FD_EDGE * float(np.min(np.linalg.norm(np.diff(dae.unpack(x).X, axis=0), axis=1))) / dae.eps
-        fp = fixed_point(P_D, x[D], size=size, amplitude=amp_of, tol=tol, newton_max=newton_max,
-                         krylov_max=krylov_max, fd_step=fd_step, step_max=h_edge, trust=trust, on_accept=accept,
-                         on_step=report,
-                         errors=(ShootingFailure,))
+        h_edge = FD_EDGE * float(np.min(np.linalg.norm(np.diff(dae.unpack(cur["x"]).X, axis=0), axis=1))) / dae.eps
+        fp = fixed_point(P, cur["x"][D], size=lambda v: float(np.max(np.abs(v[S]))),
+                         amplitude=lambda x: max(float(np.max(np.abs(x[S] - shape_star))), 1e-300), tol=tol,
+                         newton_max=newton_max, krylov_max=krylov_max, fd_step=fd_step, step_max=h_edge, trust=trust,
+                         on_accept=accept, on_step=report, errors=(ShootingFailure,))
     except ShootingFailure as e:
-        la = last.get("la")
-        return Shooting(False, f"Newton-Krylov stopped after {count[0]} cycles: {e}", holder["x"], ref, la,
+        return Shooting(False, f"Newton-Krylov stopped after {count[0]} cycles: {e}", cur["x"], ref, cur.get("la"),
                         math.nan, math.nan, np.array([]), 0, count[0], time.perf_counter() - t0, [])
-    x = holder["x"]
-    la = last["la"]
+    x, la = cur["x"], cur["la"]
     msg = fp.message
     ok = fp.converged
     if ok:
         # the orbit's values from plain cycles: a restart's first cycle carries the start's transient in its means
         # (measured on abf 1.2 P_c, 50 nodes: U_mean 1.3e-3 relative off the plain cycles')
         la = _tr.follow(dae, numerics, y_star, x, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
-                    linear_start=False, max_cycles=VERIFY_CYCLES, plane=plane, start_ref=ref)
+                        linear_start=False, max_cycles=VERIFY_CYCLES, plane=plane, start_ref=ref)
         count[0] += len(la.cycles)
-        _add_counters(counters, la.counters)
         if len(la.cycles) < VERIFY_CYCLES or la.kind == SELF_CONTACT:
             ok = False
             msg += f"; but the plain cycles from it stopped: {la.kind}, {la.message}"
@@ -183,11 +162,3 @@ def periodic_orbit(dae, numerics, y_star, x0, *, ref, plane, sigma: float, perio
             msg += f"; {VERIFY_CYCLES} plain cycles from it agree to {la.change:.2g}"
     return Shooting(ok, msg + f" ({count[0]} cycles)", x, ref, la, fp.residual, fp.step, fp.multipliers,
                     fp.iterations, count[0], time.perf_counter() - t0, fp.history)
-
-
-
-def _add_counters(to, frm) -> None:
-    if to is not None and frm is not None and to is not frm:
-        to.nfev += frm.nfev
-        to.njev += frm.njev
-        to.nlu += frm.nlu

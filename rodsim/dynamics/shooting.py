@@ -139,10 +139,13 @@ def _gmres(matvec, b, rel_tol: float, m_max: int):
     """GMRES from zero for ``A s = b`` (``A`` by ``matvec``): ``(s, Ritz values of A + I, dimension)``.
 
     Arnoldi with modified Gram-Schmidt, reorthogonalised once; the Ritz values are the eigenvalues of the square
-    Hessenberg block plus one (``A = M - I``), largest modulus first.
+    Hessenberg block plus one (``A = M - I``), largest modulus first. Not scipy's ``gmres`` (nor
+    :func:`rodsim.steady.krylov.solve`, which wraps it): that keeps its Hessenberg matrix, so no Ritz values.
     """
     beta = float(np.linalg.norm(b))
     n = b.size
+    if beta == 0.0:  # already solved: no space to build
+        return np.zeros(n), np.array([]), 0
     V = np.zeros((m_max + 1, n))
     H = np.zeros((m_max + 1, m_max))
     V[0] = b / beta
