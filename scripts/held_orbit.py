@@ -2,21 +2,32 @@
 
 Stage ``approach`` runs the level's search (docs/attractor.md 2.4) for ``--wall`` seconds from the unstable
 steady state and saves its last crossing state (with its gauge and section plane) to ``--state``; ``continue``
-goes on from such a state (saving to ``--out``); stage
+goes on from such a state (saving to ``--out``), ``refine`` goes on from it at another resolution
+(``--intervals-per-turn``) or drive (``--P``); ``--plain`` integrates without jumps or extrapolations and
+``--log`` writes every cycle's means, for ``scripts/irregular_stats.py`` (docs/attractor.md 4.5). Stage
 ``newton`` loads it and solves ``P(x) = x`` for the Poincare return map by Newton-Krylov
 (:func:`rodsim.dynamics.orbit.periodic_orbit`).
 
     PYTHONPATH=. python scripts/held_orbit.py approach --P 18070 --wall 1100 --state held15.pkl
     PYTHONPATH=. python scripts/held_orbit.py continue --P 18070 --wall 3600 --state held15.pkl --out held15b.pkl
+    PYTHONPATH=. python scripts/held_orbit.py continue --P 18070 --wall 3600 --state held15b.pkl --out held15c.pkl \
+        --plain --log held15c.jsonl
+    PYTHONPATH=. python scripts/held_orbit.py refine --P 18070 --intervals-per-turn 18 --wall 3600 \
+        --state held15c.pkl --out held15r.pkl --plain --log held15r.jsonl
+    PYTHONPATH=. python scripts/held_orbit.py refine --P 10842 --wall 1800 --state held15b.pkl --out held09.pkl \
+        --plain --log held09.jsonl                                                      # 0.9 P_c
     PYTHONPATH=. python scripts/held_orbit.py newton --P 18070 --rtol 1e-8 --state held15.pkl
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import math
 import pickle
 import time
+import types
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -24,47 +35,82 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from attractor_trace import PATH  # noqa: E402
 from orbit_check import level_search, unstable_level  # noqa: E402
 from rodsim.dynamics import orbit as _orbit  # noqa: E402
-from rodsim.dynamics.attractor import hopf_multiplier  # noqa: E402
+from rodsim.dynamics.attractor import hopf_multiplier, level_start  # noqa: E402
+from rodsim.dynamics.frames import Frames, in_rest_gauge  # noqa: E402
 from rodsim.dynamics.orbit import periodic_orbit  # noqa: E402
 from rodsim.dynamics.shooting import FD_STEP  # noqa: E402
 from rodsim.dynamics.trajectory import follow  # noqa: E402
+from rodsim.steady.start import interpolate_state  # noqa: E402
 
 
 def approach(args, cont=False):
-    nu1, d, y, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
+    st, y0 = None, None
+    if cont == "refine":
+        nu1, d, y, mode, y0 = refine(args)
+    else:
+        nu1, d, y, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
     period = mode.period
-    st = None
     if cont:
         with open(args.state, "rb") as f:
             st = pickle.load(f)
     print(f"# {args.case}, {nu1.nodes} nodes, P = {args.P:g}: lambda {mode.lam} (DAE units), T {period:.7g}", flush=True)
 
+    log = open(args.log, "a") if args.log else None
+
     def on_cycle(c, g, rec):
         k = len(rec.cycles)
+        if log is not None:  # one JSON line per cycle: the statistics of an irregular regime (docs/attractor.md 4.5)
+            log.write(json.dumps(dict(cycle=k, t0=c.t0, period=c.period, amplitude=c.amplitude,
+                                      amplitude_s=c.amplitude_s, force_mean=c.force_mean, U_mean=c.U_mean,
+                                      change=rec.change, radius=c.radius, after_restart=c.after_restart)) + "\n")
+            log.flush()
         if k % args.every == 0:
             print(f"cycle {k} amplitude {c.amplitude:.5g} L change {rec.change:.3g} force_mean {c.force_mean:.7g} "
                   f"period {c.period:.7g} t {time.perf_counter() - t0:.0f} s", flush=True)
 
     t0 = time.perf_counter()
     if st is None:
-        la = level_search(d, nu1, y, mode, wall=args.wall, rtol=args.rtol or 1e-8, on_cycle=on_cycle)
+        la = level_search(d, nu1, y, mode, wall=args.wall, rtol=args.rtol or 1e-8, on_cycle=on_cycle,
+                          accelerate=not args.plain)
     else:  # on from a saved crossing state, in its gauge and on its section
         mu = hopf_multiplier(mode.lam.real, period)
-        la = follow(d, nu1, st["y_star"], st["y_cross"], sigma=mode.lam.real, period=st["period"],
+        y_star, y_start, ref = (st["y_star"], st["y_cross"], st["ref"]) if y0 is None else (y, y0, None)
+        la = follow(d, nu1, y_star, y_start, sigma=mode.lam.real, period=st["period"],
                     deadline=time.perf_counter() + args.wall, rtol=args.rtol or st["rtol"], on_cycle=on_cycle,
-                    linear_start=False, plane=st["plane"], start_ref=st["ref"], multiplier_prior=mu,
-                    multiplier_floor=mu)
+                    linear_start=False, plane=st["plane"], start_ref=ref, multiplier_prior=mu,
+                    multiplier_floor=mu, accelerate=not args.plain)
     print(f"# {la.kind} after {len(la.cycles)} cycles, {time.perf_counter() - t0:.0f} s: {la.message}", flush=True)
     out = args.out or args.state
     with open(out, "wb") as f:
         pickle.dump(dict(y_cross=la.y_cross, ref=la.ref, plane=la.plane, y_star=la.y_star, P=args.P,
-                         rtol=la.rtol_used, period=la.last_cycle.period if la.last_cycle else period,
+                         rtol=la.rtol_used, intervals_per_turn=args.intervals_per_turn,
+                         period=la.last_cycle.period if la.last_cycle else period,
                          cycles=len(la.cycles) + (st["cycles"] if st else 0), kind=la.kind), f)
+
+
+def refine(args):
+    """The saved crossing state carried to ``--intervals-per-turn`` (a finer or coarser level) and ``--P`` (another
+    drive): that level's steady state plus the saved deviation from its own, each edge its steady length times the
+    state's stretch (:func:`rodsim.dynamics.attractor.level_start`), then followed like ``continue``. Below P_c
+    this follows the folded regime down in P: it persists (hysteresis) or decays to the steady state."""
+    with open(args.state, "rb") as f:
+        st = pickle.load(f)
+    _, dc, _, _ = unstable_level(args.case, st["P"], st.get("intervals_per_turn", 12))
+    nu1, d, y, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
+    fr = Frames(dc, st["y_star"], st["ref"])
+    yc = in_rest_gauge(types.SimpleNamespace(frames=fr, ref=st["ref"]), st["y_cross"])
+    if yc is None:
+        raise SystemExit(f"held_orbit: the saved state turns an edge {math.degrees(fr.rest_turn(st['y_cross'])):.0f} "
+                         f"deg from its rest tangent: no rest gauge to interpolate it in")
+    dev = interpolate_state(dc, yc, d) - interpolate_state(dc, st["y_star"], d)
+    y0 = level_start(dc, yc, st["y_star"], d, y, dev)
+    print(f"# {args.case}: from {dc.N} nodes at P = {st['P']:g} to {d.N} nodes at P = {args.P:g}", flush=True)
+    return nu1, d, y, mode, y0
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("stage", choices=["approach", "continue", "newton"])
+    ap.add_argument("stage", choices=["approach", "continue", "refine", "newton"])
     ap.add_argument("--case", default="rotation", choices=sorted(PATH))
     ap.add_argument("--P", type=float, required=True)
     ap.add_argument("--intervals-per-turn", type=int, default=12)
@@ -72,6 +118,9 @@ def main():
     ap.add_argument("--rtol", type=float, default=None,
                     help="IDA's tolerance (approach: 1e-8; continue and newton: the state's)")
     ap.add_argument("--every", type=int, default=10)
+    ap.add_argument("--plain", action="store_true",
+                    help="approach, continue, refine: plain integration, no jumps or extrapolations (trajectory.follow(accelerate=False))")
+    ap.add_argument("--log", default=None, help="approach, continue: append one JSON line per cycle to this file")
     ap.add_argument("--state", required=True)
     ap.add_argument("--out", default=None,
                     help="continue: save the last crossing state here (default --state); newton: the orbit's")
@@ -86,6 +135,8 @@ def main():
         approach(args)
     elif args.stage == "continue":
         approach(args, cont=True)
+    elif args.stage == "refine":
+        approach(args, cont="refine")
     else:
         newton(args)
 

@@ -35,13 +35,13 @@ def unstable_level(case, P, intervals_per_turn=None, alpha=None):
     return nu1, d, y, unstable_mode(d, y, complex(st.growth_rate, st.growth_frequency) / d.scales.rate)
 
 
-def level_search(d, nu1, y, mode, *, wall, rtol, on_cycle=None):
+def level_search(d, nu1, y, mode, *, wall, rtol, on_cycle=None, accelerate=True):
     """The level's search from the perturbed start as :func:`rodsim.dynamics.find_attractor` runs it (the Hopf
-    normal form's multiplier as prior and floor of the tail)."""
+    normal form's multiplier as prior and floor of the tail); ``accelerate=False`` integrates plainly from there."""
     mu = hopf_multiplier(mode.lam.real, mode.period)
     y0 = start_state(d, y, mode, START_FRACTION * _steady_scale(d, y), sign=1.0)
     return follow(d, nu1, y, y0, sigma=mode.lam.real, period=mode.period, deadline=time.perf_counter() + wall,
-                  rtol=rtol, on_cycle=on_cycle, multiplier_prior=mu, multiplier_floor=mu)
+                  rtol=rtol, on_cycle=on_cycle, multiplier_prior=mu, multiplier_floor=mu, accelerate=accelerate)
 
 
 def main():

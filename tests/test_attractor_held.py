@@ -91,3 +91,16 @@ def test_the_held_helix_is_jumped_far_beyond_the_ceiling_while_its_growth_stays_
     assert far, before
     assert all(r > 0.9 for a, r in far.items() if a <= 0.25), far
     assert any(0.6 < r * sigma / sigma_tp < 0.9 for a, r in far.items() if a > 0.3), (far, sigma_tp / sigma)
+
+
+def test_plain_integration_makes_no_jumps_and_no_restarts(held_at_1_5):
+    """``accelerate=False`` (the check that the held helix's irregular regime is not the accelerations' making,
+    docs/attractor.md 4.5): the start is integrated through, nothing rescaled or extrapolated."""
+    d, nu, y_star, mode, y0 = held_at_1_5
+    la = follow(d, nu, y_star, y0, sigma=mode.lam.real, period=mode.period, deadline=time.perf_counter() + 600.0,
+                rtol=1e-6, max_cycles=6, accelerate=False)
+    assert (la.jumps, la.extrapolations, la.slow_steps, la.tightenings, la.restarts) == (0, 0, 0, 0, 1), la.message
+    # the mode grows by exp(sigma T) = 1 + 2.3e-4 per cycle, so plain cycles keep the start's amplitude to 0.2%
+    # over 6 cycles, where the accelerated search of the test above had it 1500x larger by cycle 12
+    amps = [c.amplitude for c in la.cycles]
+    assert len(amps) == 6 and max(amps) < 1.01 * amps[0], amps

@@ -173,7 +173,8 @@ class LevelAttractor:
 def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadline: float, rtol: float,
            linear_start: bool = True, max_cycles: int = MAX_CYCLES, keep_last: bool = True,
            policy: str = "auto", on_cycle=None, plane=None, multiplier_prior: float = math.nan,
-           multiplier_floor: float = math.nan, start_ref=None, samples: int | None = None) -> LevelAttractor:
+           multiplier_floor: float = math.nan, start_ref=None, samples: int | None = None,
+           accelerate: bool = True) -> LevelAttractor:
     """:func:`_follow`, once more with the other Newton policy when IDA stops before the first cycle.
 
     ``auto`` starts with the stored Jacobian, so its retry takes the iterate's, and the other way round.
@@ -187,14 +188,15 @@ def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadl
     out = _follow(dae, numerics, y_star, y_start, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
                   linear_start=linear_start, max_cycles=max_cycles, keep_last=keep_last, policy=policy,
                   on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior,
-                  multiplier_floor=multiplier_floor, start_ref=start_ref, samples=samples)
+                  multiplier_floor=multiplier_floor, start_ref=start_ref, samples=samples, accelerate=accelerate)
     first = "stored" if policy == "auto" else policy
     other = "iterate" if first == "stored" else "stored"
     if out.ida_failed and not out.cycles and time.perf_counter() < deadline:
         again = _follow(dae, numerics, y_star, y_start, sigma=sigma, period=period, deadline=deadline, rtol=rtol,
                         linear_start=linear_start, max_cycles=max_cycles, keep_last=keep_last, policy=other,
                         on_cycle=on_cycle, plane=plane, multiplier_prior=multiplier_prior,
-                        multiplier_floor=multiplier_floor, start_ref=start_ref, samples=samples)
+                        multiplier_floor=multiplier_floor, start_ref=start_ref, samples=samples,
+                        accelerate=accelerate)
         again.message += f" (retried with the {other} Jacobian: {out.message})"
         return again
     return out
@@ -203,7 +205,8 @@ def follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadl
 def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, deadline: float, rtol: float,
             linear_start: bool = True, max_cycles: int = MAX_CYCLES, keep_last: bool = True,
             policy: str = "auto", on_cycle=None, plane=None, multiplier_prior: float = math.nan,
-            multiplier_floor: float = math.nan, start_ref=None, samples: int | None = None) -> LevelAttractor:
+            multiplier_floor: float = math.nan, start_ref=None, samples: int | None = None,
+            accelerate: bool = True) -> LevelAttractor:
     """The attractor reached from ``y_start`` on ``dae`` (see the module docstring).
 
     Parameters
@@ -230,6 +233,9 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
         :attr:`LevelAttractor.ref`); default ``dae.ref``. ``y_star`` is in ``dae.ref``'s.
     samples : samples per expected period (default :data:`SAMPLES_PER_PERIOD`; a return-map evaluation of
         :mod:`rodsim.dynamics.orbit` takes more).
+    accelerate : ``False``: plain integration, no growth jumps and no extrapolations (the restarts they
+        would make are skipped; the acceptance tests run as before). To tell an attractor from what the
+        accelerations made of it (docs/attractor.md 4.5).
     """
     t_wall = time.perf_counter()
     out = LevelAttractor(UNSETTLED, "", dae, np.array(y_star, float), multiplier_prior=float(multiplier_prior),
@@ -247,7 +253,7 @@ def _follow(dae, numerics, y_star, y_start, *, sigma: float, period: float, dead
     state = dict(policy="stored" if policy == "auto" else policy, phase="growth" if linear_start else "near", seq=[], sense=None,
                  last_r=None, last_cross=None, since_restart=0, sat=math.inf, amp=[], rate=[], agree=0, fit=[],
                  rtol=float(rtol), rtol0=float(rtol), changes=[],
-                 linear_start=bool(linear_start), amp0=None, cur=None, atol=None)
+                 linear_start=bool(linear_start), amp0=None, cur=None, atol=None, accelerate=bool(accelerate))
 
     def restart(t, y, rebase=False):
         # a re-base restarts IDA on the sample in hand with its atol, and the cycle being recorded goes on (once
@@ -498,7 +504,7 @@ def _after_cycle(out, state, cyc, g, sigma, dae, y_star, shape_star):
                 n = min(state["since_restart"] - 2, _sm.SLOW_WINDOW - 1)
                 out.window = n if n >= 3 else 0
             return "done"
-    if not fresh:
+    if not fresh or not state["accelerate"]:
         return None
     # a linear mode that the integration does not grow at sigma: IDA's own damping per cycle (~2.5e-4 at rtol =
     # 1e-6, proportional to rtol) is not small against sigma T. Measured: held rotating helix at 1.5 P_c (sigma T
