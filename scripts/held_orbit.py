@@ -40,19 +40,24 @@ from rodsim.dynamics.frames import Frames, in_rest_gauge  # noqa: E402
 from rodsim.dynamics.orbit import periodic_orbit  # noqa: E402
 from rodsim.dynamics.shooting import FD_STEP  # noqa: E402
 from rodsim.dynamics.trajectory import follow  # noqa: E402
+from rodsim.steady.drive import from_phys, scaled, to_phys  # noqa: E402
 from rodsim.steady.start import interpolate_state  # noqa: E402
+from rodsim.swimmer import SwimmerDAE  # noqa: E402
 
 
 def approach(args, cont=False):
     st, y0 = None, None
     if cont == "refine":
-        nu1, d, y, mode, y0 = refine(args)
+        nu1, d, y, mode, y0, ref0, plane0 = refine(args)
     else:
         nu1, d, y, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
     period = mode.period
     if cont:
         with open(args.state, "rb") as f:
             st = pickle.load(f)
+        if cont is True and args.P != st["P"]:
+            raise SystemExit(f"held_orbit: --P {args.P:g} is not the state's P = {st['P']:g}: continue goes on at the "
+                             f"state's drive; refine carries it to another")
     print(f"# {args.case}, {nu1.nodes} nodes, P = {args.P:g}: lambda {mode.lam} (DAE units), T {period:.7g}", flush=True)
 
     log = open(args.log, "a") if args.log else None
@@ -74,10 +79,11 @@ def approach(args, cont=False):
                           accelerate=not args.plain)
     else:  # on from a saved crossing state, in its gauge and on its section
         mu = hopf_multiplier(mode.lam.real, period)
-        y_star, y_start, ref = (st["y_star"], st["y_cross"], st["ref"]) if y0 is None else (y, y0, None)
+        y_star, y_start, ref, plane = ((st["y_star"], st["y_cross"], st["ref"], st["plane"]) if y0 is None
+                                       else (y, y0, ref0, plane0))
         la = follow(d, nu1, y_star, y_start, sigma=mode.lam.real, period=st["period"],
                     deadline=time.perf_counter() + args.wall, rtol=args.rtol or st["rtol"], on_cycle=on_cycle,
-                    linear_start=False, plane=st["plane"], start_ref=ref, multiplier_prior=mu,
+                    linear_start=False, plane=plane, start_ref=ref, multiplier_prior=mu,
                     multiplier_floor=mu, accelerate=not args.plain)
     print(f"# {la.kind} after {len(la.cycles)} cycles, {time.perf_counter() - t0:.0f} s: {la.message}", flush=True)
     out = args.out or args.state
@@ -95,8 +101,17 @@ def refine(args):
     this follows the folded regime down in P: it persists (hysteresis) or decays to the steady state."""
     with open(args.state, "rb") as f:
         st = pickle.load(f)
-    _, dc, _, _ = unstable_level(args.case, st["P"], st.get("intervals_per_turn", 12))
     nu1, d, y, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
+    if args.intervals_per_turn == st.get("intervals_per_turn", 12):
+        # one discretisation, another drive: the state in its own frames and on its own section (no rest gauge
+        # needed, so also past MAX_EDGE_TURN), through physical units: the unknowns are displacements and twists
+        # over eps = P and kinematics in the drive's units (rodsim.steady.drive). Carried as they are, IDA could
+        # not start (consistent-rate residual 0.44 at P = 12047 from a state of 13252).
+        dc = SwimmerDAE(scaled(d.swimmer, st["P"] / args.P), d.numerics)
+        y0 = from_phys(d, to_phys(dc, st["y_cross"]))
+        print(f"# {args.case}: {d.N} nodes, from P = {st['P']:g} to P = {args.P:g}", flush=True)
+        return nu1, d, y, mode, y0, st["ref"], st["plane"]
+    _, dc, _, _ = unstable_level(args.case, st["P"], st.get("intervals_per_turn", 12))
     fr = Frames(dc, st["y_star"], st["ref"])
     yc = in_rest_gauge(types.SimpleNamespace(frames=fr, ref=st["ref"]), st["y_cross"])
     if yc is None:
@@ -105,7 +120,7 @@ def refine(args):
     dev = interpolate_state(dc, yc, d) - interpolate_state(dc, st["y_star"], d)
     y0 = level_start(dc, yc, st["y_star"], d, y, dev)
     print(f"# {args.case}: from {dc.N} nodes at P = {st['P']:g} to {d.N} nodes at P = {args.P:g}", flush=True)
-    return nu1, d, y, mode, y0
+    return nu1, d, y, mode, y0, None, st["plane"]
 
 
 def main():

@@ -104,3 +104,26 @@ def test_plain_integration_makes_no_jumps_and_no_restarts(held_at_1_5):
     # over 6 cycles, where the accelerated search of the test above had it 1500x larger by cycle 12
     amps = [c.amplitude for c in la.cycles]
     assert len(amps) == 6 and max(amps) < 1.01 * amps[0], amps
+
+
+def test_a_state_is_carried_to_another_drive_through_physical_units(held_at_1_5):
+    """``scripts/held_orbit.py refine --P`` (the folded regime followed down in P, docs/attractor.md 4.5): the
+    unknowns are displacements and twists over ``eps = P``, so a state of one drive starts another only through
+    :func:`to_phys` / :func:`from_phys`. The carried state has the same shape and consistent rates at once; the
+    unknowns copied as they are describe a shape 1.5/1.4 times as deformed, far from consistent."""
+    d, nu, y_star, mode, y0 = held_at_1_5
+    d2 = SwimmerDAE(scaled(d.swimmer, 1.4 / 1.5), d.numerics)
+    assert d2.eps == pytest.approx(d.eps * 1.4 / 1.5, rel=1e-14)
+    y2 = from_phys(d2, to_phys(d, y0))
+    a, b = d.unpack(y0), d2.unpack(y2)
+    # through the positions X = x_ref + dX (O(1) in L): a rounding of X's size, 1.1e-16 L, then two of eps's
+    np.testing.assert_allclose(b.dX, a.dX, rtol=1e-15, atol=4 * np.finfo(float).eps * np.max(np.abs(d.ref.x)))
+    np.testing.assert_allclose(b.th, a.th, rtol=1e-15, atol=0)
+
+    def inconsistency(dae, y):
+        yy, yp = dae.consistent_rates(y)
+        return float(np.max(np.abs(dae.residual(yy, yp))))
+
+    carried, copied = inconsistency(d2, y2), inconsistency(d2, np.array(y0))
+    # measured 1.2e-15 (round-off: the residual's terms are O(1)) against 6.5 copied as they are
+    assert carried < 1e-12 and copied > 1e-2, (carried, copied)
