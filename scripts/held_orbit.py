@@ -10,12 +10,12 @@ goes on from such a state (saving to ``--out``), ``refine`` goes on from it at a
 
     PYTHONPATH=. python scripts/held_orbit.py approach --P 18070 --wall 1100 --state held15.pkl
     PYTHONPATH=. python scripts/held_orbit.py continue --P 18070 --wall 3600 --state held15.pkl --out held15b.pkl
-    PYTHONPATH=. python scripts/held_orbit.py continue --P 18070 --wall 3600 --state held15b.pkl --out held15c.pkl \
-        --plain --log held15c.jsonl
+    PYTHONPATH=. python scripts/held_orbit.py continue --P 13252 --wall 2700 --state held11.pkl --out held11c.pkl \
+        --plain --log held11c.jsonl                          # 1.1 P_c from the approach, no extrapolations
     PYTHONPATH=. python scripts/held_orbit.py refine --P 18070 --intervals-per-turn 18 --wall 3600 \
-        --state held15c.pkl --out held15r.pkl --plain --log held15r.jsonl
-    PYTHONPATH=. python scripts/held_orbit.py refine --P 10842 --wall 1800 --state held15b.pkl --out held09.pkl \
-        --plain --log held09.jsonl                                                      # 0.9 P_c
+        --state held15c.pkl --out held15r.pkl --plain --log held15r.jsonl   # edges within 170 deg of rest only
+    PYTHONPATH=. python scripts/held_orbit.py refine --P 12047 --wall 360 --state held11c.pkl --out ramp12047.pkl \
+        --plain --log ramp12047.jsonl                        # 1.0 P_c; then on down, each from the one before
     PYTHONPATH=. python scripts/held_orbit.py newton --P 18070 --rtol 1e-8 --state held15.pkl
 """
 

@@ -148,6 +148,14 @@ def geometric_tail(m, grid=2000):
     return best[1], best[2], best[0]
 
 
+def spans(recs, n, last):
+    """The time that ``n`` consecutive cycles span, over one rotation period (2 pi in the DAE's units), for each
+    run of ``n`` among the last ``last`` cycles: a locked orbit of ``n`` crossings gives one value."""
+    te = np.array([c["t0"] + c["period"] for c in recs])
+    d = (te[n:] - te[:-n]) / (2 * math.pi)
+    return d[-last:]
+
+
 def summary(recs, skip, batches):
     recs = [c for c in recs if c["cycle"] > skip]
     w = np.array([c["period"] for c in recs])
@@ -209,6 +217,8 @@ def main():
                     help="the unstable steady state's held force (trace units): the mean is also printed over it")
     ap.add_argument("--plot", default=None, help="draw each log's mean force per cycle, its spectrum and its "
                     "return map (F_k+1 against F_k) to this image")
+    ap.add_argument("--span", type=int, default=9, help="print the time N consecutive cycles span (a locked orbit "
+                    "of N crossings: one value); 0: not")
     args = ap.parse_args()
     if args.plot:
         plot(args.logs, args.skip, args.plot)
@@ -229,6 +239,11 @@ def main():
         for k, e in lines.items():
             print(f"# {k}: strongest lines of the per-cycle spectrum (period in cycles, fraction of variance): "
                   + ", ".join(f"{T:.4g} {f:.3f}" for T, f in e) + f"; together {sum(f for _, f in e):.3f}")
+        recs = [c for c in load(path) if c["cycle"] > args.skip]
+        if args.span and len(recs) > 5 * args.span:
+            d = spans(recs, args.span, 4 * args.span)
+            print(f"# {args.span} consecutive cycles span (rotation periods), the last {4 * args.span}: median "
+                  f"{np.median(d):.4f}, {d.min():.4f}-{d.max():.4f}")
         for k, (window, wm, a, r, rms) in tails.items():
             print(f"# {k}: means over windows of {window} cycles: " + " ".join(f"{v:.6g}" for v in wm))
             print(f"{k} geometric tail: limit {a:.7g}, ratio {r:.4g} per window, fit rms {rms:.2g}; "

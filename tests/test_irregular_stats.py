@@ -94,3 +94,16 @@ def test_the_geometric_tail_recovers_the_limit_of_a_slow_approach(stats):
     a, r, rms = stats.geometric_tail(m)
     # the noise, 1e-5 a mean, reaches the limit amplified by ~1/(1 - r) = 6.7: 2e-4 is 3x that (measured 2e-5)
     assert a == pytest.approx(1.29, abs=2e-4) and r == pytest.approx(0.85, abs=5e-3) and rms < 2e-5
+
+
+def test_a_locked_orbit_of_nine_crossings_spans_one_time(stats):
+    """Nine cycles of a period-9 sequence of crossing times span one time (the folded held helix: 9.009 turns)."""
+    per = 2 * math.pi * np.array([1.1, 0.9, 1.0, 1.05, 0.95, 1.0, 1.0, 0.92, 1.08]) * 9.009 / 9.0
+    T = np.tile(per, 12)
+    t0 = np.concatenate([[0.0], np.cumsum(T)[:-1]])
+    recs = [dict(t0=float(a), period=float(b)) for a, b in zip(t0, T)]
+    d = stats.spans(recs, 9, 36)
+    assert len(d) == 36
+    np.testing.assert_allclose(d, 9.009, rtol=1e-13)
+    # eight cycles of it do not: their span depends on where they start
+    assert np.ptp(stats.spans(recs, 8, 36)) > 0.1
