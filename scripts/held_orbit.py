@@ -47,17 +47,17 @@ from rodsim.swimmer import SwimmerDAE  # noqa: E402
 
 def approach(args, cont=False):
     st, y0 = None, None
-    if cont == "refine":
-        nu1, d, y, mode, y0, ref0, plane0 = refine(args)
-    else:
-        nu1, d, y, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
-    period = mode.period
     if cont:
         with open(args.state, "rb") as f:
             st = pickle.load(f)
         if cont is True and args.P != st["P"]:
             raise SystemExit(f"held_orbit: --P {args.P:g} is not the state's P = {st['P']:g}: continue goes on at the "
                              f"state's drive; refine carries it to another")
+    if cont == "refine":
+        nu1, d, y, mode, y0, ref0, plane0 = refine(args, st)
+    else:
+        nu1, d, y, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
+    period = mode.period
     print(f"# {args.case}, {nu1.nodes} nodes, P = {args.P:g}: lambda {mode.lam} (DAE units), T {period:.7g}", flush=True)
 
     log = open(args.log, "a") if args.log else None
@@ -85,6 +85,8 @@ def approach(args, cont=False):
                     deadline=time.perf_counter() + args.wall, rtol=args.rtol or st["rtol"], on_cycle=on_cycle,
                     linear_start=False, plane=plane, start_ref=ref, multiplier_prior=mu,
                     multiplier_floor=mu, accelerate=not args.plain)
+    if log is not None:
+        log.close()
     print(f"# {la.kind} after {len(la.cycles)} cycles, {time.perf_counter() - t0:.0f} s: {la.message}", flush=True)
     out = args.out or args.state
     with open(out, "wb") as f:
@@ -94,13 +96,11 @@ def approach(args, cont=False):
                          cycles=len(la.cycles) + (st["cycles"] if st else 0), kind=la.kind), f)
 
 
-def refine(args):
-    """The saved crossing state carried to ``--intervals-per-turn`` (a finer or coarser level) and ``--P`` (another
+def refine(args, st):
+    """The saved crossing state ``st`` carried to ``--intervals-per-turn`` (a finer or coarser level) and ``--P`` (another
     drive): that level's steady state plus the saved deviation from its own, each edge its steady length times the
     state's stretch (:func:`rodsim.dynamics.attractor.level_start`), then followed like ``continue``. Below P_c
     this follows the folded regime down in P: it persists (hysteresis) or decays to the steady state."""
-    with open(args.state, "rb") as f:
-        st = pickle.load(f)
     nu1, d, y, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
     if args.intervals_per_turn == st.get("intervals_per_turn", 12):
         # one discretisation, another drive: the state in its own frames and on its own section (no rest gauge

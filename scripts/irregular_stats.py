@@ -223,7 +223,8 @@ def main():
     if args.plot:
         plot(args.logs, args.skip, args.plot)
     for path in args.logs:
-        n, rows, pe, lines, tails = summary(load(path), args.skip, args.batches)
+        recs = load(path)
+        n, rows, pe, lines, tails = summary(recs, args.skip, args.batches)
         print(f"# {path}: {n} cycles after the first {args.skip}, {args.batches} batches")
         print("# quantity mean standard_error tau_cycles std_per_cycle first_half second_half drift/se")
         for k, r in rows.items():
@@ -239,7 +240,7 @@ def main():
         for k, e in lines.items():
             print(f"# {k}: strongest lines of the per-cycle spectrum (period in cycles, fraction of variance): "
                   + ", ".join(f"{T:.4g} {f:.3f}" for T, f in e) + f"; together {sum(f for _, f in e):.3f}")
-        recs = [c for c in load(path) if c["cycle"] > args.skip]
+        recs = [c for c in recs if c["cycle"] > args.skip]
         if args.span and len(recs) > 5 * args.span:
             d = spans(recs, args.span, 4 * args.span)
             print(f"# {args.span} consecutive cycles span (rotation periods), the last {4 * args.span}: median "

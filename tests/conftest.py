@@ -82,6 +82,18 @@ def approx(expected, rel=None, abs=None, nan_ok: bool = False):
 pytest.approx = approx
 
 
+def load_script(relpath: str, name: str):
+    """The script ``ROOT / "scripts" / relpath`` imported as module ``name`` (registered in ``sys.modules``, where a
+    dataclass of it looks its module up): the scripts are not a package."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / relpath)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def rodsim_process(args, cwd=None, timeout: float = 120, text: bool = False, module: str = "rodsim.cli",
                    env: dict | None = None) -> subprocess.CompletedProcess:
     """``python -m <module> *args`` in a real process; returns the completed process (stdout, stderr captured)."""

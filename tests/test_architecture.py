@@ -7,20 +7,13 @@ import (regenerate the column with ``python scripts/check_imports.py --architect
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "check_imports.py"
-
+from conftest import load_script
 
 @pytest.fixture(scope="module")
 def check_imports():
-    spec = importlib.util.spec_from_file_location("rodsim_check_imports", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("check_imports.py", "rodsim_check_imports")
 
 
 def test_import_graph_is_clean(check_imports, capsys):

@@ -7,23 +7,17 @@ file with ``RODSIM_REQUIRE_PYELASTICA=1``, which turns the skip into a failure (
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-BENCH = Path(__file__).resolve().parents[1] / "scripts" / "benchmarks" / "pyelastica.py"
-
+from conftest import load_script
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("rodsim_bench_script", BENCH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("benchmarks/pyelastica.py", "rodsim_bench_script")
 
 
 def test_fit_limit_recovers_a_known_expansion(bench):

@@ -6,22 +6,16 @@ into time averages with a standard error, and say whether the section sequence i
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "irregular_stats.py"
-
+from conftest import load_script
 
 @pytest.fixture(scope="module")
 def stats():
-    spec = importlib.util.spec_from_file_location("rodsim_irregular_stats", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("irregular_stats.py", "rodsim_irregular_stats")
 
 
 def _ar1(phi, n, rng):

@@ -3,13 +3,10 @@
 The check itself runs in seconds (it reads files); running the mutations is the documented check of
 docs/mutation.md (about 6 minutes).
 """
-import importlib.util
 
-from conftest import ROOT
+from conftest import load_script
 
-_spec = importlib.util.spec_from_file_location("mutation_check", ROOT / "scripts" / "mutation_check.py")
-MC = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(MC)
+MC = load_script("mutation_check.py", "mutation_check")
 
 
 def test_every_mutation_target_and_named_test_exists():

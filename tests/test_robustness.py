@@ -15,21 +15,16 @@ P >= 1e-3 (docs/robustness.md); a different root or an unconverged state differs
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
+
+from conftest import load_script
 
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
 def rb():
-    path = Path(__file__).resolve().parents[1] / "scripts" / "robustness.py"
-    spec = importlib.util.spec_from_file_location("robustness_script", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("robustness.py", "robustness_script")
 
 
 PAIRS = ((75, 30.0), (301, 60.0))

@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import json
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,18 +16,13 @@ from rodsim.steady import inextensible as inx
 from rodsim.steady.newton import newton_steady
 from rodsim.swimmer import SwimmerDAE
 
-from conftest import rodsim_process
+from conftest import load_script, rodsim_process
 
-BVP = Path(__file__).resolve().parents[1] / "scripts" / "kirchhoff_bvp.py"
 
 
 @pytest.fixture(scope="module")
 def kirchhoff():
-    spec = importlib.util.spec_from_file_location("rodsim_kirchhoff_bvp", BVP)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # its dataclass looks its module up
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("kirchhoff_bvp.py", "rodsim_kirchhoff_bvp")
 
 
 def test_stretching_keys_are_validated():
