@@ -13,7 +13,7 @@ goes on from such a state (saving to ``--out``), ``refine`` goes on from it at a
     PYTHONPATH=. python scripts/held_orbit.py continue --P 13252 --wall 2700 --state held11.pkl --out held11c.pkl \
         --plain --log held11c.jsonl                          # 1.1 P_c from the approach, no extrapolations
     PYTHONPATH=. python scripts/held_orbit.py refine --P 18070 --intervals-per-turn 18 --wall 3600 \
-        --state held15c.pkl --out held15r.pkl --plain --log held15r.jsonl   # edges within 170 deg of rest only
+        --state held15c.pkl --out held15r.pkl --plain --log held15r.jsonl   # past 170 deg: in the shape's frames
     PYTHONPATH=. python scripts/held_orbit.py refine --P 12047 --wall 360 --state held11c.pkl --out ramp12047.pkl \
         --plain --log ramp12047.jsonl                        # 1.0 P_c; then on down, each from the one before
     PYTHONPATH=. python scripts/held_orbit.py newton --P 18070 --rtol 1e-8 --state held15.pkl
@@ -40,6 +40,7 @@ from rodsim.dynamics.frames import Frames, in_rest_gauge  # noqa: E402
 from rodsim.dynamics.orbit import periodic_orbit  # noqa: E402
 from rodsim.dynamics.shooting import FD_STEP  # noqa: E402
 from rodsim.dynamics.trajectory import follow  # noqa: E402
+from rodsim.dynamics.transfer import carry_to_level  # noqa: E402
 from rodsim.steady.drive import from_phys, scaled, to_phys  # noqa: E402
 from rodsim.steady.start import interpolate_state  # noqa: E402
 from rodsim.swimmer import SwimmerDAE  # noqa: E402
@@ -100,7 +101,9 @@ def refine(args, st):
     """The saved crossing state ``st`` carried to ``--intervals-per-turn`` (a finer or coarser level) and ``--P`` (another
     drive): that level's steady state plus the saved deviation from its own, each edge its steady length times the
     state's stretch (:func:`rodsim.dynamics.attractor.level_start`), then followed like ``continue``. Below P_c
-    this follows the folded regime down in P: it persists (hysteresis) or decays to the steady state."""
+    this follows the folded regime down in P: it persists (hysteresis) or decays to the steady state. A state the
+    rest gauge cannot hold (an edge past ``MAX_EDGE_TURN`` from rest: the folded regime) goes to another resolution
+    at its own P in the Bishop gauge of its shape (:func:`rodsim.dynamics.transfer.carry_to_level`)."""
     nu1, d, y, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
     if args.intervals_per_turn == st.get("intervals_per_turn", 12):
         # one discretisation, another drive: the state in its own frames and on its own section (no rest gauge
@@ -111,12 +114,20 @@ def refine(args, st):
         y0 = from_phys(d, to_phys(dc, st["y_cross"]))
         print(f"# {args.case}: {d.N} nodes, from P = {st['P']:g} to P = {args.P:g}", flush=True)
         return nu1, d, y, mode, y0, st["ref"], st["plane"]
-    _, dc, _, _ = unstable_level(args.case, st["P"], st.get("intervals_per_turn", 12))
+    _, dc, y_c, _ = unstable_level(args.case, st["P"], st.get("intervals_per_turn", 12))
     fr = Frames(dc, st["y_star"], st["ref"])
     yc = in_rest_gauge(types.SimpleNamespace(frames=fr, ref=st["ref"]), st["y_cross"])
     if yc is None:
-        raise SystemExit(f"held_orbit: the saved state turns an edge {math.degrees(fr.rest_turn(st['y_cross'])):.0f} "
-                         f"deg from its rest tangent: no rest gauge to interpolate it in")
+        # past the rest gauge's reach (an edge beyond MAX_EDGE_TURN from rest: the folded regime): the state in the
+        # Bishop gauge of its own shape, which every level can build (rodsim.dynamics.transfer)
+        if args.P != st["P"]:
+            raise SystemExit(f"held_orbit: the saved state turns an edge {math.degrees(fr.rest_turn(st['y_cross'])):.0f}"
+                             f" deg from its rest tangent: refine carries it to another resolution at its own P = "
+                             f"{st['P']:g} only; change the drive in a second refine")
+        y0, ref0 = carry_to_level(dc, st["y_cross"], st["ref"], d, y_c, y)
+        print(f"# {args.case}: from {dc.N} nodes to {d.N} nodes at P = {args.P:g}, in the shape's own frames "
+              f"(edges up to {math.degrees(fr.rest_turn(st['y_cross'])):.0f} deg from rest)", flush=True)
+        return nu1, d, y, mode, y0, ref0, st["plane"]
     dev = interpolate_state(dc, yc, d) - interpolate_state(dc, st["y_star"], d)
     y0 = level_start(dc, yc, st["y_star"], d, y, dev)
     print(f"# {args.case}: from {dc.N} nodes at P = {st['P']:g} to {d.N} nodes at P = {args.P:g}", flush=True)

@@ -156,6 +156,25 @@ def spans(recs, n, last):
     return d[-last:]
 
 
+#: a window of ``--orbit`` cycles whose span is this far (rotation periods) from the median holds a crossing more or
+#: fewer than one orbit: a cycle is 0.3-1.2 turns long in the folded regime, so one crossing more or fewer moves it
+#: by at least that, and one orbit's span wanders by 0.01 turn
+ORBIT_SPAN_TOL = 0.25
+
+
+def orbit_means(recs, n, key="force_mean"):
+    """``(span, mean)`` of each consecutive window of ``n`` cycles from the first: the time it spans over one
+    rotation period and the period-weighted mean of ``key`` over it. On an orbit of ``n`` section crossings a
+    window is one period, so its mean is the orbit's time average whatever the phase it starts at, and a drift
+    between windows is the orbit's own (a crossing lost or gained at a tangency changes ``n``: the spans say so)."""
+    out = []
+    for k in range(0, len(recs) - n + 1, n):
+        w = np.array([c["period"] for c in recs[k:k + n]])
+        q = np.array([c[key] for c in recs[k:k + n]], float)
+        out.append((float(np.sum(w)) / (2 * math.pi), float(np.sum(w * q) / np.sum(w))))
+    return out
+
+
 def summary(recs, skip, batches):
     recs = [c for c in recs if c["cycle"] > skip]
     w = np.array([c["period"] for c in recs])
@@ -219,6 +238,8 @@ def main():
                     "return map (F_k+1 against F_k) to this image")
     ap.add_argument("--span", type=int, default=9, help="print the time N consecutive cycles span (a locked orbit "
                     "of N crossings: one value); 0: not")
+    ap.add_argument("--orbit", type=int, default=0, help="print the span and mean force of consecutive windows of N "
+                    "cycles (one orbit of N crossings each), the last eight; 0: not")
     args = ap.parse_args()
     if args.plot:
         plot(args.logs, args.skip, args.plot)
@@ -245,6 +266,17 @@ def main():
             d = spans(recs, args.span, 4 * args.span)
             print(f"# {args.span} consecutive cycles span (rotation periods), the last {4 * args.span}: median "
                   f"{np.median(d):.4f}, {d.min():.4f}-{d.max():.4f}")
+        if args.orbit and len(recs) >= args.orbit:
+            om = orbit_means(recs, args.orbit)
+            sp, mm = np.array([a for a, _ in om]), np.array([m for _, m in om])
+            print(f"# windows of {args.orbit} cycles, the last {min(8, len(om))}: span (rotation periods) and mean "
+                  "force: " + ", ".join(f"{a:.4f} {m:.8g}" for a, m in om[-8:]))
+            # a window a quarter turn or more off the median span holds a crossing more or fewer (a spurious one, or
+            # one lost at a tangency): not one orbit
+            one = np.abs(sp - np.median(sp)) < ORBIT_SPAN_TOL
+            print(f"orbit windows {int(np.sum(one))} of {len(om)} (those within {ORBIT_SPAN_TOL} turn of the median "
+                  f"span): span {np.min(sp[one]):.4f}-{np.max(sp[one]):.4f}, mean force {np.mean(mm[one]):.8g} "
+                  f"(range {np.min(mm[one]):.8g}-{np.max(mm[one]):.8g})")
         for k, (window, wm, a, r, rms) in tails.items():
             print(f"# {k}: means over windows of {window} cycles: " + " ".join(f"{v:.6g}" for v in wm))
             print(f"{k} geometric tail: limit {a:.7g}, ratio {r:.4g} per window, fit rms {rms:.2g}; "

@@ -49,10 +49,10 @@ def _check(case):
         assert abs(p[-1] - want) < margin, (case.id, k, p)
         if case.prev is not None:
             assert abs(p[-2] - want) < case.prev, (case.id, k, p)
-    for k, (R, E) in limits.items():
+    for k, (R, est) in limits.items():
         # the error's own limit is zero: the closed form is exact, not merely approached at order 2
-        print(f"{case.id} {k}: Richardson limit of the error {R:.3g}, its estimate {E:.3g}")
-        assert abs(R) <= case.limit * E, (case.id, k, R, E)
+        print(f"{case.id} {k}: Richardson limit of the error {R:.3g}, its estimate {est:.3g}")
+        assert abs(R) <= case.limit * est, (case.id, k, R, est)
 
 
 FAST_CASES = [c for c in CASES if not c.slow]

@@ -47,7 +47,7 @@ import rodsim.solve
 import rodsim.theory
 from conftest import small_nodes, tiny_campaign
 from faults import inject_write_fault, limited_process, memory_limit, temp_files
-from rodsim.params import ConfigError, Numerics, preset
+from rodsim.params import Numerics, preset
 from rodsim.readfile import LIMITS
 from rodsim.result import Result
 

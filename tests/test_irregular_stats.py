@@ -101,3 +101,21 @@ def test_a_locked_orbit_of_nine_crossings_spans_one_time(stats):
     np.testing.assert_allclose(d, 9.009, rtol=1e-13)
     # eight cycles of it do not: their span depends on where they start
     assert np.ptp(stats.spans(recs, 8, 36)) > 0.1
+
+
+def test_windows_of_one_orbit_give_its_time_average_at_any_phase(stats):
+    """On a locked orbit of nine crossings every window of nine cycles is one period: its period-weighted mean is
+    the orbit's time average, from whichever crossing it starts (here the sequence is entered mid-orbit); windows of
+    eight are not (the folded held helix's crossings went from nine to eight per period at a tangency: the
+    spans tell the two apart)."""
+    per = np.array([1.1, 0.9, 1.0, 1.05, 0.95, 1.0, 1.0, 0.92, 0.35])
+    force = np.array([6.4, 6.2, 6.3, 6.5, 6.45, 6.4, 6.35, 6.3, 4.5]) * 1e-3
+    exact = float(np.sum(per * force) / np.sum(per))
+    T, F = np.tile(per, 12)[4:], np.tile(force, 12)[4:]
+    recs = [dict(period=2 * math.pi * float(a), force_mean=float(b)) for a, b in zip(T, F)]
+    om = stats.orbit_means(recs, 9)
+    assert len(om) == len(T) // 9
+    np.testing.assert_allclose([m for _, m in om], exact, rtol=1e-14)
+    np.testing.assert_allclose([a for a, _ in om], np.sum(per), rtol=1e-14)
+    eight = stats.orbit_means(recs, 8)
+    assert np.ptp([m for _, m in eight]) > 1e-5 and np.ptp([a for a, _ in eight]) > 0.1

@@ -7,6 +7,7 @@ One module per concept:
 * :mod:`.section` - the Poincare section, its crossings, and what each cycle measures;
 * :mod:`.extrapolation` - growth jumps and reduced-rank extrapolation of the return map;
 * :mod:`.trajectory` - one resolution: integrate, cross, accelerate, classify;
+* :mod:`.transfer` - a state carried to another resolution in the frames of its own shape;
 * :mod:`.contact` - self-contact and contact with the head (the model has none);
 * :mod:`.attractor` - every resolution, the tolerance check, the values and their error estimates.
 
