@@ -17,6 +17,7 @@ goes on from such a state (saving to ``--out``), ``refine`` goes on from it at a
     PYTHONPATH=. python scripts/held_orbit.py refine --P 12047 --wall 360 --state held11c.pkl --out ramp12047.pkl \
         --plain --log ramp12047.jsonl                        # 1.0 P_c; then on down, each from the one before
     PYTHONPATH=. python scripts/held_orbit.py newton --P 18070 --rtol 1e-8 --state held15.pkl
+    PYTHONPATH=. python scripts/held_orbit.py steady --P 120 --newton-max 40 --state ramp120.pkl  # a steady state?
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ import types
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 from attractor_trace import PATH  # noqa: E402
 from orbit_check import level_search, unstable_level  # noqa: E402
@@ -103,7 +106,8 @@ def refine(args, st):
     state's stretch (:func:`rodsim.dynamics.attractor.level_start`), then followed like ``continue``. Below P_c
     this follows the folded regime down in P: it persists (hysteresis) or decays to the steady state. A state the
     rest gauge cannot hold (an edge past ``MAX_EDGE_TURN`` from rest: the folded regime) goes to another resolution
-    at its own P in the Bishop gauge of its shape (:func:`rodsim.dynamics.transfer.carry_to_level`)."""
+    in the Bishop gauge of its shape (:func:`rodsim.dynamics.transfer.carry_to_level`), after it is carried to the new
+    P on its own level (physical units, as above)."""
     nu1, d, y, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
     if args.intervals_per_turn == st.get("intervals_per_turn", 12):
         # one discretisation, another drive: the state in its own frames and on its own section (no rest gauge
@@ -120,13 +124,15 @@ def refine(args, st):
     if yc is None:
         # past the rest gauge's reach (an edge beyond MAX_EDGE_TURN from rest: the folded regime): the state in the
         # Bishop gauge of its own shape, which every level can build (rodsim.dynamics.transfer)
-        if args.P != st["P"]:
-            raise SystemExit(f"held_orbit: the saved state turns an edge {math.degrees(fr.rest_turn(st['y_cross'])):.0f}"
-                             f" deg from its rest tangent: refine carries it to another resolution at its own P = "
-                             f"{st['P']:g} only; change the drive in a second refine")
-        y0, ref0 = carry_to_level(dc, st["y_cross"], st["ref"], d, y_c, y)
-        print(f"# {args.case}: from {dc.N} nodes to {d.N} nodes at P = {args.P:g}, in the shape's own frames "
-              f"(edges up to {math.degrees(fr.rest_turn(st['y_cross'])):.0f} deg from rest)", flush=True)
+        yc = st["y_cross"]
+        if args.P != st["P"]:  # first to the new drive on the state's own level, through physical units
+            dc_p = SwimmerDAE(scaled(dc.swimmer, args.P / st["P"]), dc.numerics)
+            yc = from_phys(dc_p, to_phys(dc, yc))
+            _, dc, y_c, _ = unstable_level(args.case, args.P, st.get("intervals_per_turn", 12))
+        y0, ref0 = carry_to_level(dc, yc, st["ref"], d, y_c, y)
+        print(f"# {args.case}: from {dc.N} nodes at P = {st['P']:g} to {d.N} nodes at P = {args.P:g}, in the "
+              f"shape's own frames (edges up to {math.degrees(fr.rest_turn(st['y_cross'])):.0f} deg from rest)",
+              flush=True)
         return nu1, d, y, mode, y0, ref0, st["plane"]
     dev = interpolate_state(dc, yc, d) - interpolate_state(dc, st["y_star"], d)
     y0 = level_start(dc, yc, st["y_star"], d, y, dev)
@@ -136,7 +142,7 @@ def refine(args, st):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("stage", choices=["approach", "continue", "refine", "newton"])
+    ap.add_argument("stage", choices=["approach", "continue", "refine", "newton", "steady"])
     ap.add_argument("--case", default="rotation", choices=sorted(PATH))
     ap.add_argument("--P", type=float, required=True)
     ap.add_argument("--intervals-per-turn", type=int, default=12)
@@ -163,8 +169,48 @@ def main():
         approach(args, cont=True)
     elif args.stage == "refine":
         approach(args, cont="refine")
+    elif args.stage == "steady":
+        steady(args)
     else:
         newton(args)
+
+
+def steady(args):
+    """Is the saved crossing state near a body-frame steady state?  Damped Newton on ``F(y, 0) = 0`` from it, in the
+    Bishop gauge of its shape (the rest gauge's Newton cannot hold a folded state); each step backtracked until the
+    max-norm residual falls and no node moves more than 0.02 L. Prints the residual per step and the Jacobian's
+    smallest singular values (a singular one: a family of steady states)."""
+    from scipy.sparse.linalg import splu
+
+    from rodsim.rod import gauge as _g
+
+    with open(args.state, "rb") as f:
+        st = pickle.load(f)
+    if args.P != st["P"]:
+        raise SystemExit(f"held_orbit: --P {args.P:g} is not the state's P = {st['P']:g}")
+    _, d, _, _ = unstable_level(args.case, args.P, st.get("intervals_per_turn", 12))
+    ref = _g.rebase(d.ref, d.unpack(st["y_cross"]).X)
+    y = _g.convert_twist(d, st["y_cross"], st["ref"], ref)
+    d.ref, z = ref, np.zeros_like(y)
+    for k in range(args.newton_max):
+        r = d.residual(y, z)
+        J = d.matrix(d.jacobian_data(y, z)[0]).tocsc()
+        step = splu(J).solve(-r)
+        X, lam = d.unpack(y).X, 1.0
+        while lam > 1e-6:
+            yt = y + lam * step
+            moved = float(np.max(np.linalg.norm(d.unpack(yt).X - X, axis=1)))
+            if moved <= 0.02 and np.max(np.abs(d.residual(yt, z))) < (1 - 1e-4 * lam) * np.max(np.abs(r)):
+                break
+            lam /= 2
+        y = yt
+        print(f"steady {k} residual {np.max(np.abs(r)):.4e} damping {lam:.3g} moved {moved:.3e} L "
+              f"end {np.round(d.unpack(y).X[-1], 4)}", flush=True)
+        if np.max(np.abs(r)) < 1e-10:
+            break
+    sv = np.linalg.svd(J.toarray(), compute_uv=False)
+    print(f"# residual {np.max(np.abs(d.residual(y, z))):.4e}; Jacobian singular values: smallest "
+          + ", ".join(f"{v:.3g}" for v in sv[-4:]) + f", largest {sv[0]:.3g}", flush=True)
 
 
 def newton(args):
