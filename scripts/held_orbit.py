@@ -126,9 +126,8 @@ def refine(args, st):
         # Bishop gauge of its own shape, which every level can build (rodsim.dynamics.transfer)
         yc = st["y_cross"]
         if args.P != st["P"]:  # first to the new drive on the state's own level, through physical units
-            dc_p = SwimmerDAE(scaled(dc.swimmer, args.P / st["P"]), dc.numerics)
-            yc = from_phys(dc_p, to_phys(dc, yc))
-            _, dc, y_c, _ = unstable_level(args.case, args.P, st.get("intervals_per_turn", 12))
+            _, dc_p, y_c, _ = unstable_level(args.case, args.P, st.get("intervals_per_turn", 12))
+            yc, dc = from_phys(dc_p, to_phys(dc, yc)), dc_p
         y0, ref0 = carry_to_level(dc, yc, st["ref"], d, y_c, y)
         print(f"# {args.case}: from {dc.N} nodes at P = {st['P']:g} to {d.N} nodes at P = {args.P:g}, in the "
               f"shape's own frames (edges up to {math.degrees(fr.rest_turn(st['y_cross'])):.0f} deg from rest)",

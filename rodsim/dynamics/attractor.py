@@ -30,7 +30,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from .. import deadline as _deadline
 from ..status import ATTRACTORS, PERIODIC, SELF_CONTACT, STEADY, UNSETTLED, message
@@ -43,6 +42,7 @@ from . import returnmap as _rm
 from .frames import in_rest_gauge, settled_state
 from .mode import start_state, unstable_mode
 from .trajectory import START_FRACTION, follow
+from .transfer import carried_lengths
 
 __all__ = ["Attractor", "find_attractor", "budgeted", "level_start", "landau_rescale", "hopf_multiplier",
            "ATTRACTOR_RTOL", "RTOL_REFINE", "QUANTITIES", "KINDS"]
@@ -539,9 +539,8 @@ def level_start(coarse, y_cross, y_star_c, fine, y_star_f, dev) -> np.ndarray:
     stretching transient on which IDA's corrector failed at t = 0 with the stored Jacobian (the refined level,
     hence the error bars, were lost); with the lengths set, the level started and converged (7 cycles at rtol 1e-6).
     """
-    ratio_c = _x.edge_lengths(coarse, y_cross) / _x.edge_lengths(coarse, y_star_c)
-    ratio = CubicSpline(np.arange(coarse.N - 1) * coarse.h, ratio_c)(np.arange(fine.N - 1) * fine.h)
-    return _x.with_edge_lengths(fine, np.asarray(y_star_f, float) + dev, _x.edge_lengths(fine, y_star_f) * ratio)
+    return _x.with_edge_lengths(fine, np.asarray(y_star_f, float) + dev,
+                                carried_lengths(coarse, y_cross, y_star_c, fine, y_star_f))
 
 
 def landau_rescale(fine, y_star_f, y0, lam_c: complex):

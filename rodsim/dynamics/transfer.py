@@ -10,11 +10,11 @@ the shape's parallel-transport frame, a smooth function of arclength that the di
 approximates to ``O(h^2)``; the clamp's edge has ``theta_B = 0`` at every level (its tangent and director
 never move, and are the rest helix's at ``s = 0``, the edge's chord being symmetric about it).
 
-The finer level's state is then the displacements ``X - x_rest`` (cubic splines over the nodes' arclengths,
-as :func:`rodsim.steady.start.interpolate_state`) and ``theta_B`` (over the edges' midpoints), in the finer
-level's Bishop gauge of that shape, each edge its own steady length times the coarser state's stretch there
-(as :func:`~rodsim.dynamics.attractor.level_start`: an edge whose length is off by the interpolation error
-is a stiff stretching transient). The kinematic block is in units that do not depend on the resolution and
+The finer level's state is then the displacements ``X - x_rest`` and ``theta_B`` splined in arclength
+(:func:`rodsim.steady.start.interpolate_state` on the state in that gauge), in the finer level's Bishop gauge
+of that shape, each edge its own steady length times the coarser state's stretch there (:func:`carried_lengths`,
+which :func:`~rodsim.dynamics.attractor.level_start` uses too: an edge whose length is off by the interpolation
+error is a stiff stretching transient). The kinematic block is in units that do not depend on the resolution and
 is copied, with the orientation chart of the state's own reference.
 """
 
@@ -26,17 +26,22 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from ..rod import gauge as _g
+from ..steady.start import interpolate_state
 from . import extrapolation as _x
 
-__all__ = ["bishop_angles", "carry_to_level"]
-
-
-def _node_s(dae) -> np.ndarray:
-    return (np.arange(dae.N) - 0.5) * dae.h
+__all__ = ["bishop_angles", "carried_lengths", "carry_to_level"]
 
 
 def _edge_s(dae) -> np.ndarray:
     return np.arange(dae.N - 1) * dae.h
+
+
+def carried_lengths(coarse, y, y_star_c, fine, y_star_f) -> np.ndarray:
+    """Each edge of ``fine`` its steady length (``y_star_f``) times the stretch of ``coarse``'s state ``y`` over its
+    steady state ``y_star_c`` there (a cubic spline over the edges' midpoints): the lengths a state carried to
+    ``fine`` is given, so that no edge starts off by the interpolation error (a stiff stretching transient)."""
+    stretch = _x.edge_lengths(coarse, y) / _x.edge_lengths(coarse, y_star_c)
+    return _x.edge_lengths(fine, y_star_f) * CubicSpline(_edge_s(coarse), stretch)(_edge_s(fine))
 
 
 def bishop_angles(dae, y, ref):
@@ -68,15 +73,9 @@ def carry_to_level(coarse, y, ref, fine, y_star_c, y_star_f):
     ref_f : RodReference
         ``fine``'s Bishop gauge of the carried shape, with ``ref``'s orientation chart.
     """
-    X, th_b, _ = bishop_angles(coarse, y, ref)
-    dX = CubicSpline(_node_s(coarse), X - coarse.ref.x, axis=0)(_node_s(fine))
-    Xf = fine.ref.x + dX
-    Xf[:2] = fine.ref.x[:2]  # the clamp's nodes
-    th_f = CubicSpline(_edge_s(coarse), th_b)(_edge_s(fine))
-    th_f[0] = 0.0
-    ref_f = dataclasses.replace(_g.rebase(fine.ref, Xf), e_chart=ref.e_chart)
-    y_f = fine.pack_state(Xf, th_f, np.asarray(y, float)[coarse.kin_idx])
-    stretch = _x.edge_lengths(coarse, y) / _x.edge_lengths(coarse, y_star_c)
-    lengths = _x.edge_lengths(fine, y_star_f) * CubicSpline(_edge_s(coarse), stretch)(_edge_s(fine))
+    bishop = _g.rebase(ref, coarse.unpack(y).X)
+    # in the shape's Bishop gauge the twist angles are theta_B: the rest-gauge interpolation then applies as it is
+    y_f = interpolate_state(coarse, _g.convert_twist(coarse, y, ref, bishop), fine)
+    ref_f = dataclasses.replace(_g.rebase(fine.ref, fine.unpack(y_f).X), e_chart=ref.e_chart)
     # rescaling the edges keeps their directions, so ref_f is still the Bishop gauge of the new shape
-    return _x.with_edge_lengths(fine, y_f, lengths), ref_f
+    return _x.with_edge_lengths(fine, y_f, carried_lengths(coarse, y, y_star_c, fine, y_star_f)), ref_f
