@@ -52,15 +52,13 @@ from rodsim.swimmer import SwimmerDAE  # noqa: E402
 def approach(args, cont=False):
     st, y0 = None, None
     if cont:
-        with open(args.state, "rb") as f:
-            st = pickle.load(f)
-        if cont is True and args.P != st["P"]:
-            raise SystemExit(f"held_orbit: --P {args.P:g} is not the state's P = {st['P']:g}: continue goes on at the "
-                             f"state's drive; refine carries it to another")
+        st = saved_state(args, same_drive=cont is True)
+    # continue goes on at the state's own level (refine at --intervals-per-turn)
+    per_turn = st.get("intervals_per_turn", 12) if cont is True else args.intervals_per_turn
     if cont == "refine":
         nu1, d, y, mode, y0, ref0, plane0 = refine(args, st)
     else:
-        nu1, d, y, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
+        nu1, d, y, mode = unstable_level(args.case, args.P, per_turn)
     period = mode.period
     print(f"# {args.case}, {nu1.nodes} nodes, P = {args.P:g}: lambda {mode.lam} (DAE units), T {period:.7g}", flush=True)
 
@@ -95,9 +93,19 @@ def approach(args, cont=False):
     out = args.out or args.state
     with open(out, "wb") as f:
         pickle.dump(dict(y_cross=la.y_cross, ref=la.ref, plane=la.plane, y_star=la.y_star, P=args.P,
-                         rtol=la.rtol_used, intervals_per_turn=args.intervals_per_turn,
+                         rtol=la.rtol_used, intervals_per_turn=per_turn,
                          period=la.last_cycle.period if la.last_cycle else period,
                          cycles=len(la.cycles) + (st["cycles"] if st else 0), kind=la.kind), f)
+
+
+def saved_state(args, same_drive=True):
+    """The crossing state saved in ``--state``; ``same_drive``: at ``--P`` (only ``refine`` carries it to another)."""
+    with open(args.state, "rb") as f:
+        st = pickle.load(f)
+    if same_drive and args.P != st["P"]:
+        raise SystemExit(f"held_orbit: --P {args.P:g} is not the state's P = {st['P']:g}: {args.stage} goes on at the "
+                         f"state's drive; refine carries it to another")
+    return st
 
 
 def refine(args, st):
@@ -144,7 +152,8 @@ def main():
     ap.add_argument("stage", choices=["approach", "continue", "refine", "newton", "steady"])
     ap.add_argument("--case", default="rotation", choices=sorted(PATH))
     ap.add_argument("--P", type=float, required=True)
-    ap.add_argument("--intervals-per-turn", type=int, default=12)
+    ap.add_argument("--intervals-per-turn", type=int, default=12,
+                    help="approach, refine: the level (continue, newton, steady: the state's own)")
     ap.add_argument("--wall", type=float, default=900.0)
     ap.add_argument("--rtol", type=float, default=None,
                     help="IDA's tolerance (approach: 1e-8; continue and newton: the state's)")
@@ -183,10 +192,7 @@ def steady(args):
 
     from rodsim.rod import gauge as _g
 
-    with open(args.state, "rb") as f:
-        st = pickle.load(f)
-    if args.P != st["P"]:
-        raise SystemExit(f"held_orbit: --P {args.P:g} is not the state's P = {st['P']:g}")
+    st = saved_state(args)
     _, d, _, _ = unstable_level(args.case, args.P, st.get("intervals_per_turn", 12))
     ref = _g.rebase(d.ref, d.unpack(st["y_cross"]).X)
     y = _g.convert_twist(d, st["y_cross"], st["ref"], ref)
@@ -213,9 +219,8 @@ def steady(args):
 
 
 def newton(args):
-    with open(args.state, "rb") as f:
-        st = pickle.load(f)
-    nu1, d, _, mode = unstable_level(args.case, args.P, args.intervals_per_turn)
+    st = saved_state(args)
+    nu1, d, _, mode = unstable_level(args.case, args.P, st.get("intervals_per_turn", 12))
     print(f"# {args.case}, {nu1.nodes} nodes, P = {args.P:g}: from a crossing state after {st['cycles']} cycles "
           f"({st['kind']}), rtol {st['rtol']:.2g}", flush=True)
     t0 = time.perf_counter()

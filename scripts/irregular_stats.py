@@ -19,6 +19,7 @@ than the correlation time, which the printed ``tau`` (in cycles; Sokal's window,
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import math
 
@@ -32,7 +33,8 @@ MODULATIONS = (3, 4, 5, 6, 7, 8)
 
 
 def load(path):
-    with open(path) as f:
+    """The per-cycle records of a log (``.jsonl``, or gzipped ``.jsonl.gz`` as in ``docs/data/held/``)."""
+    with (gzip.open(path, "rt") if path.endswith(".gz") else open(path)) as f:
         return [json.loads(line) for line in f if line.strip()]
 
 
@@ -244,8 +246,8 @@ def main():
     if args.plot:
         plot(args.logs, args.skip, args.plot)
     for path in args.logs:
-        recs = load(path)
-        n, rows, pe, lines, tails = summary(recs, args.skip, args.batches)
+        recs = [c for c in load(path) if c["cycle"] > args.skip]
+        n, rows, pe, lines, tails = summary(recs, 0, args.batches)
         print(f"# {path}: {n} cycles after the first {args.skip}, {args.batches} batches")
         print("# quantity mean standard_error tau_cycles std_per_cycle first_half second_half drift/se")
         for k, r in rows.items():
@@ -261,7 +263,6 @@ def main():
         for k, e in lines.items():
             print(f"# {k}: strongest lines of the per-cycle spectrum (period in cycles, fraction of variance): "
                   + ", ".join(f"{T:.4g} {f:.3f}" for T, f in e) + f"; together {sum(f for _, f in e):.3f}")
-        recs = [c for c in recs if c["cycle"] > args.skip]
         if args.span and len(recs) > 5 * args.span:
             d = spans(recs, args.span, 4 * args.span)
             print(f"# {args.span} consecutive cycles span (rotation periods), the last {4 * args.span}: median "
