@@ -69,9 +69,10 @@ class Run:
 STATES = {
     "A11": (13252, (Run(12, 1e-9, "held11d9", 400, 9), Run(12, 1e-10, "held11d10", 130, 8),
                     Run(18, 1e-9, "r18", 300, 8), Run(24, 1e-9, "r24", 300, 8))),
-    "A15": (18070, (Run(12, 1e-9, "fold15", 100), Run(12, 1e-10, "a98t10", 100),
+    "A15": (18070, (Run(12, 1e-9, "fold15", 100), Run(12, 1e-10, "a98t10", 30),
                     Run(18, 1e-9, "a15r18", 100), Run(24, 1e-9, "f15r24", 100))),
-    "B11": (13252, (Run(12, 1e-9, "b11", 50), Run(18, 1e-9, "b11r18", 50), Run(24, 1e-9, "b11r24", 50))),
+    "B11": (13252, (Run(12, 1e-9, "b11", 50), Run(12, 1e-10, "b11t10", 30), Run(18, 1e-9, "b11r18", 50),
+                    Run(24, 1e-9, "b11r24", 50))),
     "B15": (18070, (Run(12, 1e-9, "f15back", 100), Run(12, 1e-10, "b98t10", 100),
                     Run(18, 1e-9, "f15r18", 100), Run(24, 1e-9, "b194", 100))),
 }
@@ -110,13 +111,13 @@ def run_values(run):
             om = np.array(orbit_means(recs, run.orbit, key))
             one = om[np.abs(om[:, 0] - np.median(om[:, 0])) < ORBIT_SPAN_TOL]
             out[q] = batch_means(one[:, 1], one[:, 0], BATCHES)
-        out["period"] = (float(np.median(one[:, 0])) * 2 * math.pi / run.orbit, 0.0)
+        out["period"] = (float(np.mean(one[:, 0])) * 2 * math.pi / run.orbit, 0.0)
         return out, len(one) * run.orbit
     w = np.array([c["period"] for c in recs])
     F = batch_means(np.array([c["force_mean"] for c in recs]), w, BATCHES)
     mr = merged(recs)
     A = batch_means(np.array([c["amplitude"] for c in mr]), np.array([c["period"] for c in mr]), BATCHES)
-    return dict(force=F, amplitude=A, period=(float(np.median([c["period"] for c in mr])), 0.0)), len(recs)
+    return dict(force=F, amplitude=A, period=(float(np.sum(w)) / len(recs), 0.0)), len(recs)
 
 
 def observed_order(h, q):
@@ -172,13 +173,14 @@ def report(name, steady=True):
     if missing:
         print(f"# no log in {DATA} for: {', '.join(missing)} (left out)")
         runs = tuple(r for r in runs if r.log not in missing)
-    print("# per turn, nodes, rtol, log, cycles used, held force +- se, amplitude (L) +- se, median cycle (time units)")
+    print("# per turn, nodes, rtol, log, cycles used, held force +- se, amplitude (L) +- se, mean time between "
+          "crossings over 2 pi (the rotation period)")
     vals = {}
     for r in runs:
         v, n = run_values(r)
         vals[r] = v
         print(f"{r.per_turn} {8 * r.per_turn + 2} {r.rtol:.0e} {r.log} {n} {v['force'][0]:.8g} +- {v['force'][1]:.2g} "
-              f"{v['amplitude'][0]:.7g} +- {v['amplitude'][1]:.2g} {v['period'][0]:.4f}")
+              f"{v['amplitude'][0]:.7g} +- {v['amplitude'][1]:.2g} {v['period'][0] / (2 * math.pi):.4f}")
     per_turn = sorted({r.per_turn for r in runs})
     h = [1.0 / K for K in per_turn]
     # each level's value: its tightest run
