@@ -65,7 +65,7 @@ class Run:
 #: the states, each at one drive (1.1 and 1.5 x P_c = 12047 at 98 nodes): A, the inverted helix that the 1.1 P_c
 #: search reaches (and that persists down to 0.01 P_c), and B, a second folded state found at 1.5 P_c. Each state
 #: is carried up or down in P on its own level: carried to another level at 1.5 P_c, A goes to B within ten cycles
-#: (docs/attractor.md 4.5)
+#: (docs/attractor.md 4.5). C: the irregular regime that the perturbed steady state reaches at 1.5 P_c
 STATES = {
     "A11": (13252, (Run(12, 1e-9, "held11d9", 400, 9), Run(12, 1e-10, "held11d10", 130, 8),
                     Run(18, 1e-9, "r18", 300, 8), Run(24, 1e-9, "r24", 300, 8))),
@@ -75,6 +75,9 @@ STATES = {
                     Run(24, 1e-9, "b11r24", 50))),
     "B15": (18070, (Run(12, 1e-9, "f15back", 100), Run(12, 1e-10, "b98t10", 100),
                     Run(18, 1e-9, "f15r18", 100), Run(24, 1e-9, "b194", 100))),
+    # the irregular regime the perturbed steady state reaches at 1.5 P_c (plain, from the search's approach): one
+    # level, one tolerance, so no error bar
+    "C15": (18070, (Run(12, 1e-9, "held15d", 300),)),
 }
 
 
