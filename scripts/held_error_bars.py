@@ -81,8 +81,12 @@ STATES = {
 }
 
 
+def log_path(name):
+    return os.path.join(DATA, name + ".jsonl.gz")
+
+
 def load(name):
-    return _load(os.path.join(DATA, name + ".jsonl.gz"))
+    return _load(log_path(name))
 
 
 def merged(recs):
@@ -157,22 +161,23 @@ def levels_term(h, q):
 
 
 def steady_forces(P, per_turn):
-    """The unstable steady state's held force (trace units) on each level (``-Ft_z`` at zero rates)."""
+    """The unstable steady state's held force (trace units) on each level: the observable the logs' ``force_mean``
+    averages (:class:`rodsim.dynamics.section.Observer`), at the steady state and zero rates."""
     from orbit_check import unstable_level
+
+    from rodsim.dynamics.section import Observer
 
     out = []
     for K in per_turn:
         _, d, y, _ = unstable_level("rotation", P, K)
-        st = d.unpack(y, np.zeros_like(y))
-        _, _, Ft, _ = d.hydro.loads(st.X, st.Xd, st.thd, st.V, st.Omega)
-        out.append(-float(Ft[2]))
+        out.append(Observer(d, y).observe(0.0, y, np.zeros_like(y)).force)
     return out
 
 
 def report(name, steady=True):
     P, runs = STATES[name]
     print(f"## state {name}, P = {P:g}")
-    missing = [r.log for r in runs if not os.path.exists(os.path.join(DATA, r.log + ".jsonl.gz"))]
+    missing = [r.log for r in runs if not os.path.exists(log_path(r.log))]
     if missing:
         print(f"# no log in {DATA} for: {', '.join(missing)} (left out)")
         runs = tuple(r for r in runs if r.log not in missing)
@@ -186,17 +191,14 @@ def report(name, steady=True):
               f"{v['amplitude'][0]:.7g} +- {v['amplitude'][1]:.2g} {v['period'][0] / (2 * math.pi):.4f}")
     per_turn = sorted({r.per_turn for r in runs})
     h = [1.0 / K for K in per_turn]
-    # each level's value: its tightest run
-    lvl = {K: min((r for r in runs if r.per_turn == K), key=lambda r: r.rtol) for K in per_turn}
+    on = {K: sorted((r for r in runs if r.per_turn == K), key=lambda r: r.rtol) for K in per_turn}
+    # the tolerance term's pair: the tightest and loosest runs of the first level that has two
+    pair = next((rs for rs in on.values() if len(rs) > 1), None)
     res = {}
     for q in ("force", "amplitude"):
-        seq = [vals[lvl[K]][q][0] for K in per_turn]
-        R, e_lv, p, how = levels_term(h, seq)
-        tight = [K for K in per_turn if len([r for r in runs if r.per_turn == K]) > 1]
-        e_t = math.nan
-        if tight:
-            pair = sorted((r for r in runs if r.per_turn == tight[0]), key=lambda r: r.rtol)
-            e_t = abs(vals[pair[0]][q][0] - vals[pair[-1]][q][0])
+        # each level's value: its tightest run
+        R, e_lv, p, how = levels_term(h, [vals[on[K][0]][q][0] for K in per_turn])
+        e_t = abs(vals[pair[0]][q][0] - vals[pair[-1]][q][0]) if pair else math.nan
         e_c = max(v[q][1] for v in vals.values())
         total = e_lv + e_t + e_c
         res[q] = (R, total)

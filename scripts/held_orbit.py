@@ -100,8 +100,11 @@ def approach(args, cont=False):
 
 def saved_state(args, same_drive=True):
     """The crossing state saved in ``--state``; ``same_drive``: at ``--P`` (only ``refine`` carries it to another)."""
-    with open(args.state, "rb") as f:
-        st = pickle.load(f)
+    try:
+        with open(args.state, "rb") as f:
+            st = pickle.load(f)
+    except (OSError, pickle.UnpicklingError, EOFError) as e:
+        raise SystemExit(f"held_orbit: --state {args.state!r} is not a saved crossing state: {e}")
     if same_drive and args.P != st["P"]:
         raise SystemExit(f"held_orbit: --P {args.P:g} is not the state's P = {st['P']:g}: {args.stage} goes on at the "
                          f"state's drive; refine carries it to another")

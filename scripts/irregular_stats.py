@@ -177,8 +177,8 @@ def orbit_means(recs, n, key="force_mean"):
     return out
 
 
-def summary(recs, skip, batches):
-    recs = [c for c in recs if c["cycle"] > skip]
+def summary(recs, batches):
+    """The statistics of the cycles ``recs`` (the transient already left out)."""
     w = np.array([c["period"] for c in recs])
     rows = {}
     for k in QUANTITIES:
@@ -247,7 +247,7 @@ def main():
         plot(args.logs, args.skip, args.plot)
     for path in args.logs:
         recs = [c for c in load(path) if c["cycle"] > args.skip]
-        n, rows, pe, lines, tails = summary(recs, 0, args.batches)
+        n, rows, pe, lines, tails = summary(recs, args.batches)
         print(f"# {path}: {n} cycles after the first {args.skip}, {args.batches} batches")
         print("# quantity mean standard_error tau_cycles std_per_cycle first_half second_half drift/se")
         for k, r in rows.items():
