@@ -12,7 +12,9 @@ run's transient (``skip`` cycles) of the held force and of the amplitude, with t
   lies within ``ORDER_BAND`` of 2; otherwise the finest level, with the largest difference between levels as its
   estimate (no order to extrapolate at);
 * ``tolerance``: ``|q(1e-10) - q(1e-9)|`` on the level that has both;
-* ``cycles``: the largest standard error of the runs used.
+* ``cycles``: the largest standard error of the runs used;
+* ``drift``: half the largest change over a run's window (:func:`trend`) that is at least ``DRIFT_T`` of its
+  standard errors: a run still drifting has a time average about half that change from where its window ends.
 
 The held force is also given over the unstable steady state's (``-Ft_z`` at zero rates on each level, order 2 in
 ``h``, extrapolated like the rest; computed here, about 2 s a level). A cycle's ``amplitude`` is the largest
@@ -48,6 +50,10 @@ ORDER_BAND = 1.0
 #: a cycle shorter than this fraction of the median period is a split one (merged for the amplitude)
 SPLIT = 0.75
 BATCHES = 5
+#: batches of a run's fitted trend, and the standard errors at which its change counts as a drift (two-sided
+#: p = 0.017 for 8 degrees of freedom)
+TREND_BATCHES = 10
+DRIFT_T = 3.0
 
 
 @dataclass(frozen=True)
@@ -60,6 +66,8 @@ class Run:
     skip: int
     #: crossings per orbit (its time averages over whole-orbit windows); 0: no orbit (every cycle after ``skip``)
     orbit: int = 0
+    #: the last cycle used (0: to the log's end): runs compared over one window of cycles
+    last: int = 0
 
 
 #: the states, each at one drive (1.1 and 1.5 x P_c = 12047 at 98 nodes): A, the inverted helix that the 1.1 P_c
@@ -75,9 +83,12 @@ STATES = {
                     Run(24, 1e-9, "b11r24", 50))),
     "B15": (18070, (Run(12, 1e-9, "f15back", 100), Run(12, 1e-10, "b98t10", 100),
                     Run(18, 1e-9, "f15r18", 100), Run(24, 1e-9, "b194", 100))),
-    # the irregular regime the perturbed steady state reaches at 1.5 P_c (plain, from the search's approach): one
-    # level, one tolerance, so no error bar
-    "C15": (18070, (Run(12, 1e-9, "held15d", 300),)),
+    # the irregular regime the perturbed steady state reaches at 1.5 P_c (plain, from the search's approach,
+    # held15d's end, 2769 cycles after the steady state): the tolerance pair continued from one state over one window
+    # (the two decorrelate by ~200 cycles), the finer levels carried there. The approach itself: C15a, one level
+    "C15": (18070, (Run(12, 1e-10, "c98t10", 200, last=594), Run(12, 1e-9, "c98t9", 200, last=594),
+                    Run(18, 1e-9, "c15r18", 100), Run(24, 1e-9, "c15r24", 100))),
+    "C15a": (18070, (Run(12, 1e-9, "held15d", 300),)),
 }
 
 
@@ -109,7 +120,7 @@ def merged(recs):
 
 def run_values(run):
     """``{quantity: (mean, standard error)}`` of one run after its transient, and its cycle count."""
-    recs = [c for c in load(run.log) if c["cycle"] > run.skip]
+    recs = [c for c in load(run.log) if c["cycle"] > run.skip and (not run.last or c["cycle"] <= run.last)]
     if run.orbit:
         # whole orbits: a window's mean is the orbit's time average at any phase; a window off the median span holds
         # a crossing more or fewer (split or lost: not one orbit) and is left out (irregular_stats.orbit_means)
@@ -123,8 +134,37 @@ def run_values(run):
     w = np.array([c["period"] for c in recs])
     F = batch_means(np.array([c["force_mean"] for c in recs]), w, BATCHES)
     mr = merged(recs)
-    A = batch_means(np.array([c["amplitude"] for c in mr]), np.array([c["period"] for c in mr]), BATCHES)
-    return dict(force=F, amplitude=A, period=(float(np.sum(w)) / len(recs), 0.0)), len(recs)
+    f, a, wa = np.array([c["force_mean"] for c in recs]), np.array([c["amplitude"] for c in mr]), np.array(
+        [c["period"] for c in mr])
+    A = batch_means(a, wa, BATCHES)
+    return dict(force=F, amplitude=A, period=(float(np.sum(w)) / len(recs), 0.0),
+                trend=dict(force=trend(f, w), amplitude=trend(a, wa))), len(recs)
+
+
+def trend(q, w, batches=TREND_BATCHES):
+    """``(change, standard error)`` of ``q`` over a run: the least-squares line through the period-weighted means
+    of ``batches`` consecutive batches against their period-weighted mean times (exact for ``q`` linear in time),
+    its slope times the span of those times; the error from the line's residuals (``batches - 2`` degrees of
+    freedom)."""
+    n = len(q) // batches
+    if n < 1:
+        return 0.0, math.nan
+    t = np.cumsum(w) - 0.5 * w
+    k = [slice(i * n, (i + 1) * n) for i in range(batches)]
+    m = np.array([np.sum(q[j] * w[j]) / np.sum(w[j]) for j in k])
+    tc = np.array([np.sum(t[j] * w[j]) / np.sum(w[j]) for j in k])
+    x = tc - tc.mean()
+    b = float(np.sum(x * (m - m.mean())) / np.sum(x * x))
+    r = m - m.mean() - b * x
+    se = math.sqrt(float(np.sum(r * r)) / (batches - 2) / float(np.sum(x * x)))
+    span = float(tc[-1] - tc[0])
+    return b * span, se * span
+
+
+def drift_term(trends):
+    """Half the largest significant change (``|change| >= DRIFT_T`` standard errors) over the runs: a run still
+    drifting has a time average about half its window's change away from where its window ends. 0 if none."""
+    return max((0.5 * abs(d) for d, e in trends if math.isfinite(e) and abs(d) >= DRIFT_T * e), default=0.0)
 
 
 def observed_order(h, q):
@@ -182,13 +222,15 @@ def report(name, steady=True):
         print(f"# no log in {DATA} for: {', '.join(missing)} (left out)")
         runs = tuple(r for r in runs if r.log not in missing)
     print("# per turn, nodes, rtol, log, cycles used, held force +- se, amplitude (L) +- se, mean time between "
-          "crossings over 2 pi (the rotation period)")
+          "crossings over 2 pi (the rotation period), then (no orbit) the change of force and amplitude over the run "
+          "+- se (trend)")
     vals = {}
     for r in runs:
         v, n = run_values(r)
         vals[r] = v
         print(f"{r.per_turn} {8 * r.per_turn + 2} {r.rtol:.0e} {r.log} {n} {v['force'][0]:.8g} +- {v['force'][1]:.2g} "
-              f"{v['amplitude'][0]:.7g} +- {v['amplitude'][1]:.2g} {v['period'][0] / (2 * math.pi):.4f}")
+              f"{v['amplitude'][0]:.7g} +- {v['amplitude'][1]:.2g} {v['period'][0] / (2 * math.pi):.4f}"
+              + ("".join(f" {d:+.2g}+-{e:.2g}" for d, e in v["trend"].values()) if "trend" in v else ""))
     per_turn = sorted({r.per_turn for r in runs})
     h = [1.0 / K for K in per_turn]
     on = {K: sorted((r for r in runs if r.per_turn == K), key=lambda r: r.rtol) for K in per_turn}
@@ -200,11 +242,12 @@ def report(name, steady=True):
         R, e_lv, p, how = levels_term(h, [vals[on[K][0]][q][0] for K in per_turn])
         e_t = abs(vals[pair[0]][q][0] - vals[pair[-1]][q][0]) if pair else math.nan
         e_c = max(v[q][1] for v in vals.values())
-        total = e_lv + e_t + e_c
+        e_d = drift_term([v["trend"][q] for v in vals.values() if "trend" in v])
+        total = e_lv + e_t + e_c + e_d
         res[q] = (R, total)
         bar = f"+- {total:.2g}" if math.isfinite(total) else "(no error bar: a level or the tolerance run missing)"
         print(f"{q}: {R:.8g} {bar} (levels {e_lv:.2g}: {how}, observed order {p:.3g}; tolerance {e_t:.2g}; "
-              f"cycles {e_c:.2g})")
+              f"cycles {e_c:.2g}; drift {e_d:.2g})")
     if steady:
         Fs = steady_forces(P, per_turn)
         Rs, e_s, p_s, how = levels_term(h, Fs)

@@ -71,3 +71,42 @@ def test_the_recorded_folded_orbit_converges_at_order_two_in_amplitude(eb):
     q = [eb.run_values(lvl[K])[0]["amplitude"][0] for K in (12, 18, 24)]
     assert abs(eb.observed_order(H, q) - 2.0) < 0.25
     assert np.all(np.diff(q) > 0)
+
+
+
+def test_a_window_of_cycles_uses_only_those_cycles(eb, tmp_path, monkeypatch):
+    """``Run.last`` cuts the log at a cycle, so that runs of different lengths are compared over one window."""
+    import gzip
+    import json
+
+    recs = [dict(cycle=k, period=2.0 if k % 2 else 1.0, force_mean=0.1 * k, amplitude=1.0 + 0.01 * k)
+            for k in range(1, 41)]
+    with gzip.open(tmp_path / "w.jsonl.gz", "wt") as f:
+        f.writelines(json.dumps(c) + "\n" for c in recs)
+    monkeypatch.setattr(eb, "DATA", str(tmp_path))
+    v, n = eb.run_values(eb.Run(12, 1e-9, "w", skip=10, last=30))
+    assert n == 20
+    w = np.array([c["period"] for c in recs[10:30]])
+    f_ = np.array([c["force_mean"] for c in recs[10:30]])
+    assert v["force"][0] == pytest.approx(np.sum(w * f_) / np.sum(w), rel=1e-14, abs=0)
+
+
+def test_the_trend_recovers_a_linear_drift_exactly_and_finds_none_in_a_stationary_series(eb):
+    """Period-weighted batch means of ``q = a + b t`` lie on the line at their weighted mean times, so the fitted
+    change is ``b`` times the span of those times with no residual; a stationary series gives a change within a
+    few of its standard errors, and the drift term counts only a significant change."""
+    rng = np.random.default_rng(3)
+    w = rng.uniform(6.0, 8.0, 400)
+    t = np.cumsum(w) - 0.5 * w
+    d, e = eb.trend(0.2 + 1e-4 * t, w)
+    n = 40
+    tc = [np.sum(t[i * n:(i + 1) * n] * w[i * n:(i + 1) * n]) / np.sum(w[i * n:(i + 1) * n]) for i in (0, 9)]
+    assert d == pytest.approx(1e-4 * (tc[1] - tc[0]), rel=1e-10, abs=0)
+    assert e < 1e-10 * abs(d)
+    assert eb.drift_term([(d, e)]) == pytest.approx(0.5 * abs(d), rel=1e-14, abs=0)
+    # white noise: change / error is Student-t with 8 degrees of freedom (std sqrt(8/6) = 1.155, P(|t| >= 3) =
+    # 0.017, DRIFT_T's false-drift rate); over 1000 series the binomial sd of that count is 4.1, the bounds +-3 sd
+    r = np.array([d / e for d, e in (eb.trend(rng.normal(0.0, 1.0, 400), w) for _ in range(1000))])
+    assert np.std(r) == pytest.approx(math.sqrt(8 / 6), rel=0.1, abs=0)
+    assert 5 <= np.sum(np.abs(r) >= eb.DRIFT_T) <= 29
+    assert eb.drift_term([(0.1, 1.0)]) == 0.0
