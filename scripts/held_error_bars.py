@@ -12,7 +12,8 @@ run's transient (``skip`` cycles) of the held force and of the amplitude, with t
   lies within ``ORDER_BAND`` of 2; otherwise the finest level, with the largest difference between levels as its
   estimate (no order to extrapolate at);
 * ``tolerance``: ``|q(1e-10) - q(1e-9)|`` on the level that has both;
-* ``cycles``: the largest standard error of the runs used;
+* ``cycles``: the largest standard error of the runs used, or, where the levels are extrapolated, the extrapolated
+  value's (:func:`richardson_se`) if that is larger;
 * ``drift``: half the largest change over a run's window (:func:`trend`) that is at least ``DRIFT_T`` of its
   standard errors: a run still drifting has a time average about half that change from where its window ends.
 
@@ -189,6 +190,13 @@ def richardson(h, q):
     return q[-1] + (q[-1] - q[-2]) * h[-1] ** 2 / (h[-2] ** 2 - h[-1] ** 2)
 
 
+def richardson_se(h, se):
+    """The standard error of :func:`richardson`'s value from independent levels' standard errors ``se``:
+    ``R = (1 + c) q[-1] - c q[-2]``, ``c = h[-1]^2 / (h[-2]^2 - h[-1]^2)`` (1.29 at 18/24 per turn)."""
+    c = h[-1] ** 2 / (h[-2] ** 2 - h[-1] ** 2)
+    return math.hypot((1 + c) * se[-1], c * se[-2])
+
+
 def levels_term(h, q):
     """``(value, estimate, observed order, how)`` from the levels ``q`` at spacings ``h`` (coarse to fine)."""
     if len(q) < 3:
@@ -242,6 +250,9 @@ def report(name, steady=True):
         R, e_lv, p, how = levels_term(h, [vals[on[K][0]][q][0] for K in per_turn])
         e_t = abs(vals[pair[0]][q][0] - vals[pair[-1]][q][0]) if pair else math.nan
         e_c = max(v[q][1] for v in vals.values())
+        if how.startswith("order 2"):
+            # the extrapolated value carries its levels' standard errors, amplified (richardson_se)
+            e_c = max(e_c, richardson_se(h, [vals[on[K][0]][q][1] for K in per_turn]))
         e_d = drift_term([v["trend"][q] for v in vals.values() if "trend" in v])
         total = e_lv + e_t + e_c + e_d
         res[q] = (R, total)

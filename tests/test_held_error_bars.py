@@ -110,3 +110,15 @@ def test_the_trend_recovers_a_linear_drift_exactly_and_finds_none_in_a_stationar
     assert np.std(r) == pytest.approx(math.sqrt(8 / 6), rel=0.1, abs=0)
     assert 5 <= np.sum(np.abs(r) >= eb.DRIFT_T) <= 29
     assert eb.drift_term([(0.1, 1.0)]) == 0.0
+
+
+def test_the_extrapolated_value_carries_its_levels_standard_errors(eb):
+    """Richardson's value is linear in the levels, ``R = (1 + c) q2 - c q1``: its standard error from independent
+    levels is that combination's, checked against the spread of R over sampled levels."""
+    rng = np.random.default_rng(7)
+    se = [0.0, 2e-5, 1e-5]
+    Rs = [eb.richardson(H, [1.0 + s * rng.normal() for s in se]) for _ in range(20000)]
+    # the sample std of 20000 normal draws has a relative standard error of 1/sqrt(40000) = 0.005
+    assert np.std(Rs) == pytest.approx(eb.richardson_se(H, se), rel=0.02, abs=0)
+    c = H[2] ** 2 / (H[1] ** 2 - H[2] ** 2)
+    assert c == pytest.approx(9 / 7, rel=1e-14, abs=0)
