@@ -42,7 +42,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 from scipy.optimize import brentq  # noqa: E402
 
-from irregular_stats import ORBIT_SPAN_TOL, batch_means, orbit_means  # noqa: E402
+from irregular_stats import ORBIT_SPAN_TOL, batch_means, orbit_means, weighted_mean  # noqa: E402
 from irregular_stats import load as _load  # noqa: E402
 
 DATA = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "data", "held"))
@@ -55,6 +55,8 @@ BATCHES = 5
 #: p = 0.017 for 8 degrees of freedom)
 TREND_BATCHES = 10
 DRIFT_T = 3.0
+#: the levels term's label for an order-2 extrapolation (its value then carries :func:`richardson_se`)
+EXTRAPOLATED = "order 2, extrapolated"
 
 
 @dataclass(frozen=True)
@@ -132,13 +134,11 @@ def run_values(run):
             out[q] = batch_means(one[:, 1], one[:, 0], BATCHES)
         out["period"] = (float(np.mean(one[:, 0])) * 2 * math.pi / run.orbit, 0.0)
         return out, len(one) * run.orbit
-    w = np.array([c["period"] for c in recs])
-    F = batch_means(np.array([c["force_mean"] for c in recs]), w, BATCHES)
+    w, f = np.array([c["period"] for c in recs]), np.array([c["force_mean"] for c in recs])
     mr = merged(recs)
-    f, a, wa = np.array([c["force_mean"] for c in recs]), np.array([c["amplitude"] for c in mr]), np.array(
-        [c["period"] for c in mr])
-    A = batch_means(a, wa, BATCHES)
-    return dict(force=F, amplitude=A, period=(float(np.sum(w)) / len(recs), 0.0),
+    wa, a = np.array([c["period"] for c in mr]), np.array([c["amplitude"] for c in mr])
+    return dict(force=batch_means(f, w, BATCHES), amplitude=batch_means(a, wa, BATCHES),
+                period=(float(np.sum(w)) / len(recs), 0.0),
                 trend=dict(force=trend(f, w), amplitude=trend(a, wa))), len(recs)
 
 
@@ -152,8 +152,8 @@ def trend(q, w, batches=TREND_BATCHES):
         return 0.0, math.nan
     t = np.cumsum(w) - 0.5 * w
     k = [slice(i * n, (i + 1) * n) for i in range(batches)]
-    m = np.array([np.sum(q[j] * w[j]) / np.sum(w[j]) for j in k])
-    tc = np.array([np.sum(t[j] * w[j]) / np.sum(w[j]) for j in k])
+    m = np.array([weighted_mean(q[j], w[j]) for j in k])
+    tc = np.array([weighted_mean(t[j], w[j]) for j in k])
     x = tc - tc.mean()
     b = float(np.sum(x * (m - m.mean())) / np.sum(x * x))
     r = m - m.mean() - b * x
@@ -185,15 +185,20 @@ def observed_order(h, q):
         return math.nan
 
 
+def _richardson_c(h):
+    """``c`` of the order-2 Richardson value ``R = (1 + c) q[-1] - c q[-2]``: ``h[-1]^2 / (h[-2]^2 - h[-1]^2)``
+    (9/7 at 18/24 per turn)."""
+    return h[-1] ** 2 / (h[-2] ** 2 - h[-1] ** 2)
+
+
 def richardson(h, q):
     """Order-2 Richardson value of the last two levels."""
-    return q[-1] + (q[-1] - q[-2]) * h[-1] ** 2 / (h[-2] ** 2 - h[-1] ** 2)
+    return q[-1] + (q[-1] - q[-2]) * _richardson_c(h)
 
 
 def richardson_se(h, se):
-    """The standard error of :func:`richardson`'s value from independent levels' standard errors ``se``:
-    ``R = (1 + c) q[-1] - c q[-2]``, ``c = h[-1]^2 / (h[-2]^2 - h[-1]^2)`` (1.29 at 18/24 per turn)."""
-    c = h[-1] ** 2 / (h[-2] ** 2 - h[-1] ** 2)
+    """The standard error of :func:`richardson`'s value from independent levels' standard errors ``se``."""
+    c = _richardson_c(h)
     return math.hypot((1 + c) * se[-1], c * se[-2])
 
 
@@ -204,7 +209,7 @@ def levels_term(h, q):
     p = observed_order(h, q)
     if math.isfinite(p) and abs(p - 2.0) <= ORDER_BAND:
         R, Rc = richardson(h, q), richardson(h[:2], q[:2])
-        return R, abs(R - Rc), p, "order 2, extrapolated"
+        return R, abs(R - Rc), p, EXTRAPOLATED
     return q[-1], max(abs(q[2] - q[1]), abs(q[1] - q[0])), p, "finest level, largest difference"
 
 
@@ -250,7 +255,7 @@ def report(name, steady=True):
         R, e_lv, p, how = levels_term(h, [vals[on[K][0]][q][0] for K in per_turn])
         e_t = abs(vals[pair[0]][q][0] - vals[pair[-1]][q][0]) if pair else math.nan
         e_c = max(v[q][1] for v in vals.values())
-        if how.startswith("order 2"):
+        if how == EXTRAPOLATED:
             # the extrapolated value carries its levels' standard errors, amplified (richardson_se)
             e_c = max(e_c, richardson_se(h, [vals[on[K][0]][q][1] for K in per_turn]))
         e_d = drift_term([v["trend"][q] for v in vals.values() if "trend" in v])

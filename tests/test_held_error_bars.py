@@ -73,7 +73,6 @@ def test_the_recorded_folded_orbit_converges_at_order_two_in_amplitude(eb):
     assert np.all(np.diff(q) > 0)
 
 
-
 def test_a_window_of_cycles_uses_only_those_cycles(eb, tmp_path, monkeypatch):
     """``Run.last`` cuts the log at a cycle, so that runs of different lengths are compared over one window."""
     import gzip
